@@ -1,0 +1,9 @@
+"""The paper's scenes, one leaf module each: ``PRESETS``, ``build_scene``, ``metrics``."""
+
+CASES = {
+    "plate-static": "plate_static",
+    "plate-vibration": "plate_vibration",
+}
+"""Case name (as on the command line) -> module in this package."""
+
+DEFAULT_CASE = "plate-static"

@@ -1,0 +1,27 @@
+"""mpsfsi: free-surface fluid-structure interaction with MPS (Numba) and FEM (scikit-fem).
+
+Public API::
+
+    from mpsfsi import build_scene, simulate, run_case
+    scene = build_scene("plate-static", "coarse", grid=0.02)
+    result = simulate(scene)
+    result.probes["center_uy"]
+"""
+from mpsfsi.case import Metric, load_case, run_case
+from mpsfsi.runner import Result, simulate
+from mpsfsi.scene import (BoxMesh, ElasticBody, Material, MeshFile, PointProbe, Scene,
+                          load_scene)
+
+__version__ = "0.1.0"
+
+
+def build_scene(case: str, preset: str | None = None, **overrides) -> Scene:
+    """The scene of case ``case`` at ``preset`` with parameters replaced by ``overrides``."""
+    from mpsfsi.case import resolve_params
+
+    module = load_case(case)
+    return module.scene(resolve_params(module.PRESETS, preset, overrides)[1])
+
+
+__all__ = ["BoxMesh", "ElasticBody", "Material", "MeshFile", "Metric", "PointProbe", "Result",
+           "Scene", "build_scene", "load_case", "load_scene", "run_case", "simulate"]

@@ -1,0 +1,14 @@
+"""Numba compile flags of the fluid kernels, set in one place.
+
+``njit`` compiles a kernel: parallel (``prange`` over destination particles),
+cached on disk, IEEE-strict arithmetic (``fastmath=False``) so that results do not
+depend on the compiler's reassociation. ``njit_inline`` compiles the small scalar
+helpers (the kernel function W of Eq 3) that the kernels call.
+"""
+import functools
+
+import numba
+
+njit = functools.partial(numba.njit, parallel=True, cache=True, fastmath=False)
+njit_inline = functools.partial(numba.njit, cache=True, fastmath=False, inline="always")
+prange = numba.prange

@@ -1,0 +1,63 @@
+"""The files every run writes: ``summary.json`` and ``probes.csv``."""
+from __future__ import annotations
+
+import csv
+import json
+import platform
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+LIBRARIES = ("mpsfsi", "numpy", "scipy", "numba", "scikit-fem", "pyamg", "meshio", "gmsh")
+
+
+def versions() -> dict[str, str | None]:
+    """Installed versions of the library and its numerical dependencies."""
+    out = {"python": platform.python_version()}
+    for name in LIBRARIES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def write_summary(out: Path, case: str, preset: str, params: dict, result, metrics: dict) -> Path:
+    """Write ``out/summary.json`` (case, preset, parameters, versions, wall time, sizes, metrics)."""
+    data = {
+        "case": case,
+        "preset": preset,
+        "parameters": params,
+        "versions": versions(),
+        "wall_time": result.wall_time,
+        "sizes": result.sizes,
+        "timings": result.timings,
+        "metrics": {k: m.as_dict() for k, m in metrics.items()},
+    }
+    path = Path(out) / "summary.json"
+    path.write_text(json.dumps(_plain(data), indent=2) + "\n")
+    return path
+
+
+def write_probes(out: Path, result) -> Path:
+    """Write ``out/probes.csv``: column ``t`` (s), then every probe and energy series."""
+    cols = {"t": result.t, **result.probes, **result.energies}
+    path = Path(out) / "probes.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(cols))
+        w.writerows(np.column_stack(list(cols.values())).tolist())
+    return path

@@ -1,0 +1,364 @@
+"""What a simulation contains, as frozen dataclasses validated on construction.
+
+A :class:`Scene` lists elastic bodies, an optional fluid (blocks of water, rigid
+tanks), probes and the time settings. It is plain data: a case module returns one
+for a preset, :func:`load_scene` reads one from a TOML file, and
+:func:`mpsfsi.model.build` turns it into only the sub-models it contains (a scene
+without a fluid never imports the fluid solver).
+
+Units are SI throughout; axes as in the paper: x streamwise, y vertical
+(gravity ``(0, -9.81, 0)``), z spanwise.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Literal
+
+ELEMENTS = ("Hex1", "HexS2", "Hex2")
+SUPPORT_MODELS = ("lateral-faces", "bottom-edges")
+BOX_GEOMETRIES = ("plate", "gate")
+
+
+def _fail(field_name: str, value, why: str) -> None:
+    raise ValueError(f"{field_name} = {value!r}: {why}")
+
+
+def _positive(field_name: str, value) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        _fail(field_name, value, "must be a number")
+    if not math.isfinite(value) or value <= 0:
+        _fail(field_name, value, "must be a finite number > 0")
+
+
+def _one_of(field_name: str, value, allowed) -> None:
+    if value not in allowed:
+        near = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        _fail(field_name, value, f"must be one of {', '.join(map(str, allowed))}{hint}")
+
+
+def _vector(field_name: str, value, n: int = 3) -> None:
+    if len(value) != n or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+        _fail(field_name, value, f"must be {n} finite numbers")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Linear elastic, isotropic material.
+
+    Parameters
+    ----------
+    rho : float, kg/m3
+    E : float, Pa
+        Young's modulus.
+    nu : float
+        Poisson's ratio, in (-1, 0.5).
+    """
+
+    rho: float
+    E: float
+    nu: float
+
+    def __post_init__(self):
+        _positive("material.rho", self.rho)
+        _positive("material.E", self.E)
+        if not (-1.0 < self.nu < 0.5):
+            _fail("material.nu", self.nu, "Poisson's ratio must lie in (-1, 0.5); 0.5 is incompressible "
+                  "and locks a displacement formulation (use 0.49 at most)")
+
+    @property
+    def lame(self) -> tuple[float, float]:
+        """Lamé parameters (lambda, mu) in Pa."""
+        lam = self.E * self.nu / ((1 + self.nu) * (1 - 2 * self.nu))
+        mu = self.E / (2 * (1 + self.nu))
+        return lam, mu
+
+    @property
+    def wave_speed(self) -> float:
+        """Dilatational wave speed C_s of Eq 22, m/s."""
+        E, nu = self.E, self.nu
+        return math.sqrt(E * (1 - nu) / (self.rho * (1 + nu) * (1 - 2 * nu)))
+
+
+@dataclass(frozen=True)
+class BoxMesh:
+    """All-hex Gmsh box mesh (``meshes/plate.geo`` or ``meshes/gate.geo``).
+
+    Parameters
+    ----------
+    size : (Lx, Ly, Lz), m
+    cells : (nx, ny, nz)
+        Elements along each axis (``ny`` is the number of layers through a plate).
+    origin : (x0, y0, z0), m
+        Lowest corner.
+    geometry : {'plate', 'gate'}
+        Which geometry file names the faces (see ``meshes/README.md``).
+    """
+
+    size: tuple[float, float, float]
+    cells: tuple[int, int, int]
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    geometry: str = "plate"
+
+    def __post_init__(self):
+        _vector("mesh.size", self.size)
+        for i, s in enumerate(self.size):
+            _positive(f"mesh.size[{i}]", s)
+        if len(self.cells) != 3 or not all(isinstance(c, int) and c >= 1 for c in self.cells):
+            _fail("mesh.cells", self.cells, "must be three integers >= 1")
+        _vector("mesh.origin", self.origin)
+        _one_of("mesh.geometry", self.geometry, BOX_GEOMETRIES)
+
+
+@dataclass(frozen=True)
+class MeshFile:
+    """A Gmsh ``.msh`` file with hexahedra and named physical surfaces."""
+
+    path: str
+
+    def __post_init__(self):
+        if not Path(self.path).is_file():
+            _fail("mesh.path", self.path, "no such mesh file")
+
+
+@dataclass(frozen=True)
+class ElasticBody:
+    """A linear elastic solid meshed with hexahedra.
+
+    Parameters
+    ----------
+    name : str
+    mesh : BoxMesh or MeshFile
+    material : Material
+    element : {'Hex1', 'HexS2', 'Hex2'}
+        Trilinear, 20-node serendipity or 27-node quadratic hexahedra (on the
+        linear mesh). Hex1 locks in plate bending; see the convergence study.
+    clamped : tuple of str
+        Facet groups with all displacement components fixed.
+    simply_supported : tuple of str
+        Facet groups of a plate's edges, realised by ``support_model``:
+        ``'lateral-faces'``: each named face may move only along its own normal
+        (w = 0 and zero tangential displacement; close to Mindlin theory);
+        ``'bottom-edges'``: w = 0 on the named face's lowest edge only (softer).
+    symmetry : tuple of str
+        Facet groups with zero normal displacement.
+    pressure : tuple of (str, float)
+        Uniform pressure (Pa) on named facets, pushing into the body.
+    wetted : tuple of str
+        Facet groups in contact with the fluid (used by the coupling).
+    gravity : bool
+        Apply the self-weight rho g.
+    rayleigh : (beta1, beta2)
+        Rayleigh damping C = beta1 M + beta2 K (Eq 13), 1/s and s.
+    mass : {'consistent', 'lumped'}
+    solver : {'auto', 'direct', 'amg'}
+        Linear solver for K (static) or K_eff (Newmark); 'auto' chooses by size.
+    tol : float
+        Relative residual of the AMG-preconditioned CG solve.
+    initial_velocity : callable or None
+        ``f(x) -> v`` with ``x`` of shape (3, n) in m and ``v`` (3, n) in m/s.
+    """
+
+    name: str
+    mesh: BoxMesh | MeshFile
+    material: Material
+    element: str = "HexS2"
+    clamped: tuple[str, ...] = ()
+    simply_supported: tuple[str, ...] = ()
+    support_model: str = "lateral-faces"
+    symmetry: tuple[str, ...] = ()
+    pressure: tuple[tuple[str, float], ...] = ()
+    wetted: tuple[str, ...] = ()
+    gravity: bool = True
+    rayleigh: tuple[float, float] = (0.0, 0.0)
+    mass: str = "consistent"
+    solver: str = "auto"
+    tol: float = 1e-10
+    initial_velocity: Callable | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if not self.name:
+            _fail("body.name", self.name, "must be a non-empty string")
+        _one_of(f"{self.name}.element", self.element, ELEMENTS)
+        _one_of(f"{self.name}.support_model", self.support_model, SUPPORT_MODELS)
+        _one_of(f"{self.name}.mass", self.mass, ("consistent", "lumped"))
+        _one_of(f"{self.name}.solver", self.solver, ("auto", "direct", "amg"))
+        _positive(f"{self.name}.tol", self.tol)
+        _vector(f"{self.name}.rayleigh", self.rayleigh, 2)
+        if min(self.rayleigh) < 0:
+            _fail(f"{self.name}.rayleigh", self.rayleigh, "damping coefficients must be >= 0")
+        for facet, p in self.pressure:
+            if not math.isfinite(p):
+                _fail(f"{self.name}.pressure[{facet!r}]", p, "must be finite")
+        if not (self.clamped or self.simply_supported or self.symmetry):
+            _fail(f"{self.name}.clamped", self.clamped,
+                  "a body needs clamped, simply_supported or symmetry facets (else it floats freely)")
+
+    @property
+    def facet_names(self) -> set[str]:
+        """Every facet group this body refers to."""
+        return {*self.clamped, *self.simply_supported, *self.symmetry, *self.wetted,
+                *(f for f, _ in self.pressure)}
+
+
+@dataclass(frozen=True)
+class PointProbe:
+    """Displacement of a body at a point: columns ``NAME_ux, NAME_uy, NAME_uz`` (m)."""
+
+    name: str
+    body: str
+    point: tuple[float, float, float]
+
+    def __post_init__(self):
+        _vector(f"probe {self.name}.point", self.point)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a simulation contains.
+
+    Parameters
+    ----------
+    bodies : tuple of ElasticBody
+    probes : tuple of PointProbe
+    analysis : {'static', 'dynamic'}
+        'static' solves K u = f once; 'dynamic' integrates with Newmark.
+    dt : float, s
+        Time step (dynamic).
+    t_end : float, s
+        Physical time to simulate (dynamic).
+    output_interval : float, s
+        Probe sampling interval; 0 records every step.
+    gravity : (gx, gy, gz), m/s2
+    """
+
+    bodies: tuple[ElasticBody, ...] = ()
+    probes: tuple[PointProbe, ...] = ()
+    analysis: Literal["static", "dynamic"] = "dynamic"
+    dt: float = 1e-4
+    t_end: float = 0.0
+    output_interval: float = 0.0
+    gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
+
+    def __post_init__(self):
+        _one_of("scene.analysis", self.analysis, ("static", "dynamic"))
+        _vector("scene.gravity", self.gravity)
+        if not self.bodies:
+            _fail("scene.bodies", self.bodies, "the scene contains nothing to simulate")
+        names = [b.name for b in self.bodies]
+        if len(set(names)) != len(names):
+            _fail("scene.bodies", names, "body names must be unique")
+        if self.analysis == "dynamic":
+            _positive("scene.dt", self.dt)
+            _positive("scene.t_end", self.t_end)
+            if self.dt > self.t_end:
+                _fail("scene.dt", self.dt, f"is longer than t_end = {self.t_end}")
+        if self.output_interval < 0:
+            _fail("scene.output_interval", self.output_interval, "must be >= 0")
+        for p in self.probes:
+            _one_of(f"probe {p.name}.body", p.body, names)
+
+    def body(self, name: str) -> ElasticBody:
+        """The body called ``name``."""
+        for b in self.bodies:
+            if b.name == name:
+                return b
+        _one_of("body", name, [b.name for b in self.bodies])
+
+
+# --- TOML -------------------------------------------------------------------
+
+def _convert(tp, value, where: str):
+    """Build a value of type hint ``tp`` from TOML data, naming ``where`` on error."""
+    origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        options = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            return None
+        if len(options) == 1:
+            return _convert(options[0], value, where)
+        if isinstance(value, dict):  # a table picks the dataclass whose fields it names
+            for opt in options:
+                if dataclasses.is_dataclass(opt) and set(value) <= {f.name for f in dataclasses.fields(opt)}:
+                    return _convert(opt, value, where)
+            _fail(where, value, f"matches none of {', '.join(o.__name__ for o in options)}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            _fail(where, value, f"must be a table of {tp.__name__} fields")
+        return _from_dict(tp, value, where)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            _fail(where, value, "must be an array")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+        return tuple(value)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(where, value, "must be a number")
+        return float(value)
+    if tp is int and (isinstance(value, bool) or not isinstance(value, int)):
+        _fail(where, value, "must be an integer")
+    if tp is str and not isinstance(value, str):
+        _fail(where, value, "must be a string")
+    if tp is bool and not isinstance(value, bool):
+        _fail(where, value, "must be true or false")
+    return value
+
+
+def _from_dict(cls, data: dict, where: str):
+    hints = typing.get_type_hints(cls)
+    known = [f.name for f in dataclasses.fields(cls) if f.name != "initial_velocity"]
+    for key in data:
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; known keys: {', '.join(known)}"
+            raise ValueError(f"{where}: unknown key {key!r}{hint}")
+    required = [f.name for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    for key in required:
+        if key not in data:
+            raise ValueError(f"{where}: missing required key {key!r}")
+    kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def scene_from_dict(data: dict) -> Scene:
+    """Build a :class:`Scene` from nested dictionaries (the TOML layout)."""
+    data = dict(data)
+    if "bodies" in data:
+        bodies = []
+        for i, b in enumerate(data["bodies"]):
+            b = dict(b)
+            if "pressure" in b and isinstance(b["pressure"], dict):
+                b["pressure"] = [[k, v] for k, v in b["pressure"].items()]
+            bodies.append(b)
+        data["bodies"] = bodies
+    return _from_dict(Scene, data, "scene")
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a scene from a TOML file.
+
+    Raises
+    ------
+    ValueError
+        On a missing file, a TOML syntax error, an unknown key (the nearest known key
+        is suggested), a missing field, a wrong type or an invalid value.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"scene file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"scene file {str(path)!r}: TOML syntax error: {err}") from None
+    return scene_from_dict(data)

@@ -1,0 +1,180 @@
+"""An elastic body: mesh, element, supports and loads of an :class:`ElasticBody`, solved
+statically or in time with Newmark, with its energies (Eq 32) tracked."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import skfem
+
+from mpsfsi.errors import DivergenceError
+from mpsfsi.scene import BoxMesh, ElasticBody
+from mpsfsi.structure import elasticity
+from mpsfsi.structure.mesh import load_mesh, mesh_box
+from mpsfsi.structure.newmark import Newmark
+from mpsfsi.structure.solvers import make_solver, rigid_body_modes
+from mpsfsi.structure.supports import fixed_dofs
+
+
+class ElasticStructure:
+    """The finite element model of one elastic body.
+
+    Parameters
+    ----------
+    body : ElasticBody
+    gravity : (gx, gy, gz), m/s2
+
+    Attributes
+    ----------
+    u, v, a : ndarray, shape (n_dofs,)
+        Displacement (m), velocity (m/s) and acceleration (m/s2) of every DOF.
+    f_ext : ndarray, shape (n_dofs,)
+        Constant external load: self-weight and the body's facet pressures, N.
+    """
+
+    def __init__(self, body: ElasticBody, gravity=(0.0, -9.81, 0.0)):
+        self.body = body
+        t0 = time.perf_counter()
+        if isinstance(body.mesh, BoxMesh):
+            mesh = mesh_box(body.mesh)
+            missing = sorted(body.facet_names - set(mesh.boundaries))
+            if missing:
+                raise ValueError(f"{body.name}: facet group(s) {', '.join(missing)} do not exist on the "
+                                 f"{body.mesh.geometry} geometry; it names: {', '.join(sorted(mesh.boundaries))}")
+        else:
+            mesh = load_mesh(body.mesh.path, require=body.facet_names)
+        self.mesh = mesh
+        self.basis = elasticity.vector_basis(mesh, body.element)
+        mat = body.material
+        self.K = elasticity.stiffness(self.basis, mat)
+        self.M = elasticity.mass(self.basis, mat.rho, lumped=body.mass == "lumped")
+        self.f_gravity = (elasticity.body_force(self.basis, mat.rho, gravity) if body.gravity
+                          else np.zeros(self.basis.N))
+        self.f_pressure = np.zeros(self.basis.N)
+        for name, p in body.pressure:
+            fb = elasticity.facet_basis(self.basis, mesh.boundaries[name], body.element)
+            self.f_pressure += elasticity.pressure_load(fb, p)
+        self.fixed = fixed_dofs(self.basis, body)
+        self.free = np.setdiff1d(np.arange(self.basis.N), self.fixed)
+        self.u = np.zeros(self.basis.N)
+        self.v = np.zeros(self.basis.N)
+        self.a = np.zeros(self.basis.N)
+        if body.initial_velocity is not None:
+            for c, idx in enumerate(self.basis.split_indices()):
+                self.v[idx] = np.asarray(body.initial_velocity(self.basis.doflocs[:, idx]))[c]
+            self.v[self.fixed] = 0.0
+        self.time = 0.0
+        self.n_steps = 0
+        self.work = 0.0        # of loads other than gravity, J
+        self.dissipated = 0.0  # by Rayleigh damping, J
+        self.integrator: Newmark | None = None
+        self.timings = {"assembly": time.perf_counter() - t0, "setup": 0.0, "solve": 0.0}
+        self.iterations: list[int] = []
+
+    # --- sizes and helpers ---------------------------------------------------
+    @property
+    def f_ext(self) -> np.ndarray:
+        return self.f_gravity + self.f_pressure
+
+    @property
+    def sizes(self) -> dict:
+        return {"dofs": int(self.basis.N), "free_dofs": int(self.free.size),
+                "elements": int(self.mesh.t.shape[1]), "nodes": int(self.mesh.p.shape[1])}
+
+    def _solver(self, A, dynamic: bool):
+        comps = self.basis.split_indices()
+        B = rigid_body_modes(self.basis.doflocs, comps)[self.free]
+        t0 = time.perf_counter()
+        solver = make_solver(A, self.body.solver, B, self.body.tol, dynamic)
+        self.timings["setup"] += time.perf_counter() - t0
+        return solver
+
+    def _restrict(self, A):
+        return A[self.free][:, self.free].tocsr()
+
+    def stable_dt(self) -> float:
+        """Explicit time-step estimate L_min / C_s of Eqs 21-22, s.
+
+        Newmark average acceleration is unconditionally stable: this is advice for
+        the coupling (Eq 23), not a limit of this solver.
+        """
+        p, t = self.mesh.p, self.mesh.t
+        edges = ((0, 1), (0, 3), (0, 4))  # skfem hex: three edges at corner 0
+        lmin = min(np.linalg.norm(p[:, t[i]] - p[:, t[j]], axis=0).min() for i, j in edges)
+        return lmin / self.body.material.wave_speed
+
+    # --- solves --------------------------------------------------------------
+    def solve_static(self, f: np.ndarray | None = None) -> np.ndarray:
+        """Solve K u = f (default: the constant external load) and store u, m."""
+        f = self.f_ext if f is None else f
+        solver = self._solver(self._restrict(self.K), dynamic=False)
+        t0 = time.perf_counter()
+        self.u = np.zeros(self.basis.N)
+        self.u[self.free] = solver.solve(f[self.free])
+        self.timings["solve"] += time.perf_counter() - t0
+        self.iterations.append(solver.iterations)
+        return self.u
+
+    def start(self, dt: float, f: np.ndarray | None = None) -> None:
+        """Prepare Newmark with step ``dt`` (s): build K_eff's solver and a_0."""
+        f = self.f_ext if f is None else f
+        Mf, Kf = self._restrict(self.M), self._restrict(self.K)
+        self.integrator = Newmark(Mf, Kf, self.body.rayleigh, dt, lambda A: self._solver(A, dynamic=True))
+        self.dt = dt
+        fr = self.free
+        self.a = np.zeros(self.basis.N)
+        self.a[fr] = self.integrator.initial_acceleration(self.u[fr], self.v[fr], f[fr])
+        self._f_prev = f.copy()
+
+    def step(self, f: np.ndarray | None = None) -> None:
+        """Advance one Newmark step under the load ``f`` at t + dt (default: constant load), N."""
+        if self.integrator is None:
+            raise RuntimeError("call start(dt) before step()")
+        f = self.f_ext if f is None else f
+        fr = self.free
+        u0, v0 = self.u[fr].copy(), self.v[fr].copy()
+        t0 = time.perf_counter()
+        u, v, a = self.integrator.step(u0, v0, self.a[fr], f[fr])
+        self.timings["solve"] += time.perf_counter() - t0
+        self.iterations.append(self.integrator.solver.iterations)
+        if not np.all(np.isfinite(u)):
+            raise DivergenceError(f"{self.body.name}: displacement became non-finite at step "
+                                  f"{self.n_steps + 1} (t = {self.time + self.dt:.6g} s); reduce dt")
+        du = u - u0
+        f_other = 0.5 * ((self._f_prev - self.f_gravity)[fr] + (f - self.f_gravity)[fr])
+        self.work += float(du @ f_other)
+        self.dissipated += float(du @ self.integrator.damping(0.5 * (v0 + v)))
+        self.u[fr], self.v[fr], self.a[fr] = u, v, a
+        self._f_prev = f.copy()
+        self.time += self.dt
+        self.n_steps += 1
+
+    # --- observables ---------------------------------------------------------
+    def energies(self) -> dict[str, float]:
+        """Energies of Eq 32 and the balance, J.
+
+        ``gravity`` is the change of gravitational potential (-f_g . u); ``work`` is
+        done by the other loads, ``dissipated`` by damping;
+        ``total = kinetic + strain + gravity - work + dissipated`` is conserved.
+        """
+        ke = 0.5 * float(self.v @ (self.M @ self.v))
+        se = 0.5 * float(self.u @ (self.K @ self.u))
+        gp = -float(self.f_gravity @ self.u)
+        return {"kinetic": ke, "strain": se, "gravity": gp, "work": self.work,
+                "dissipated": self.dissipated, "total": ke + se + gp - self.work + self.dissipated}
+
+    def probe_matrix(self, points: np.ndarray):
+        """Sparse operator giving the displacement at ``points`` (shape (3, n), m).
+
+        ``(P @ u).reshape(3, n)`` are the three components at each point.
+        """
+        return self.basis.probes(np.asarray(points, dtype=float)).tocsr()
+
+    def displacement_at(self, points: np.ndarray) -> np.ndarray:
+        """Displacement at ``points`` (3, n), m; returns shape (3, n)."""
+        points = np.asarray(points, dtype=float).reshape(3, -1)
+        return (self.probe_matrix(points) @ self.u).reshape(3, -1)
+
+    def von_mises(self) -> np.ndarray:
+        """Von Mises stress at the mesh vertices, Pa."""
+        return elasticity.von_mises(self.basis, self.u, self.body.material)

@@ -1,0 +1,72 @@
+"""Newmark time integration of M a + C v + K u = f (Eqs 12-19).
+
+Average acceleration (beta = 1/4, gamma = 1/2): unconditionally stable, second
+order, and for an undamped linear system with constant load it conserves
+kinetic + strain - load potential exactly. K_eff = K + a0 M + a1 C (Eq 17) is
+constant, so its solver (factorisation or AMG hierarchy) is built once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+@dataclass(frozen=True)
+class NewmarkCoefficients:
+    """The constants a0..a7 of Eq 19 for a step ``dt`` (s)."""
+
+    dt: float
+    beta: float = 0.25
+    gamma: float = 0.5
+
+    @property
+    def a(self) -> tuple[float, ...]:
+        dt, b, g = self.dt, self.beta, self.gamma
+        return (1 / (b * dt**2), g / (b * dt), 1 / (b * dt), 1 / (2 * b) - 1,
+                g / b - 1, dt / 2 * (g / b - 2), dt * (1 - g), g * dt)
+
+
+class Newmark:
+    """Advance (u, v, a) on the free DOFs of a linear system.
+
+    Parameters
+    ----------
+    M, K : sparse, shape (n, n)
+        Mass (kg) and stiffness (N/m) restricted to the free DOFs.
+    rayleigh : (beta1, beta2)
+        C = beta1 M + beta2 K (Eq 13).
+    dt : float, s
+    make_solver : callable
+        ``make_solver(K_eff)`` returns an object with ``solve(b, x0)``.
+    """
+
+    def __init__(self, M, K, rayleigh, dt: float, make_solver):
+        self.M, self.K = M, K
+        self.b1, self.b2 = rayleigh
+        self.coef = NewmarkCoefficients(dt)
+        a0, a1 = self.coef.a[:2]
+        C = self.b1 * M + self.b2 * K
+        self.solver = make_solver((K + a0 * M + a1 * C).tocsr())
+
+    def damping(self, x: np.ndarray) -> np.ndarray:
+        """C x."""
+        return self.b1 * (self.M @ x) + self.b2 * (self.K @ x)
+
+    def initial_acceleration(self, u, v, f) -> np.ndarray:
+        """a_0 = M^-1 (f - C v - K u)."""
+        rhs = f - self.damping(v) - self.K @ u
+        if not np.any(rhs):
+            return np.zeros_like(u)
+        return spla.splu(sp.csc_matrix(self.M), permc_spec="MMD_AT_PLUS_A").solve(rhs)
+
+    def step(self, u, v, a, f_next):
+        """One step (Eqs 16-19): returns (u, v, a) at t + dt for the load ``f_next``."""
+        a0, a1, a2, a3, a4, a5, a6, a7 = self.coef.a
+        rhs = f_next + self.M @ (a0 * u + a2 * v + a3 * a) + self.damping(a1 * u + a4 * v + a5 * a)
+        u_new = self.solver.solve(rhs, x0=u)
+        a_new = a0 * (u_new - u) - a2 * v - a3 * a
+        v_new = v + a6 * a + a7 * a_new
+        return u_new, v_new, a_new

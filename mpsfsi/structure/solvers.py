@@ -1,0 +1,100 @@
+"""Linear solvers for the structure's SPD systems (K for statics, K_eff of Eq 17 for Newmark).
+
+Both factor or set up once and are reused for every right-hand side: the matrix of a
+linear problem does not change between steps.
+
+- :class:`DirectSolver`: SuperLU with the MMD(A^T + A) ordering (several times less
+  fill than the default COLAMD on these meshes).
+- :class:`AMGSolver`: CG preconditioned by PyAMG smoothed aggregation with the six
+  rigid-body modes as near-null-space (without them, SA needs ~10x more iterations).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pyamg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mpsfsi.errors import DivergenceError
+
+# Choice of 'auto' (see benchmarks/structure_step.py): a factorisation reused over many
+# Newmark steps costs least up to a few 1e5 DOFs; for a single static solve AMG-CG
+# overtakes the factorisation above a few 1e4 DOFs.
+DIRECT_MAX_DOFS_STATIC = 30_000
+DIRECT_MAX_DOFS_DYNAMIC = 300_000
+
+
+def rigid_body_modes(doflocs: np.ndarray, components: list[np.ndarray]) -> np.ndarray:
+    """The 6 rigid-body modes (3 translations, 3 rotations), shape (n_dofs, 6).
+
+    Parameters
+    ----------
+    doflocs : ndarray, shape (3, n_dofs), m
+        Location of each DOF.
+    components : list of 3 index arrays
+        DOFs of the x, y and z displacement components.
+    """
+    B = np.zeros((doflocs.shape[1], 6))
+    x = doflocs - doflocs.mean(axis=1, keepdims=True)
+    for c, idx in enumerate(components):
+        B[idx, c] = 1.0
+    # rotation about axis k: u = e_k x r
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+        B[components[j], 3 + k] = x[i, components[j]]
+        B[components[i], 3 + k] = -x[j, components[i]]
+    return B
+
+
+class DirectSolver:
+    """Sparse LU factorisation, computed once, reused for every solve."""
+
+    name = "direct"
+
+    def __init__(self, A: sp.spmatrix):
+        self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A")
+        self.iterations = 0
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        x = self.lu.solve(b)
+        if not np.all(np.isfinite(x)):
+            raise DivergenceError("direct solve gave non-finite values: the matrix is singular "
+                                  "(a body without enough supports?)")
+        return x
+
+
+class AMGSolver:
+    """CG preconditioned by a smoothed-aggregation hierarchy built once."""
+
+    name = "amg"
+
+    def __init__(self, A: sp.spmatrix, near_null: np.ndarray, tol: float = 1e-10, maxiter: int = 2000):
+        self.A = sp.csr_matrix(A)
+        self.ml = pyamg.smoothed_aggregation_solver(self.A, B=near_null, symmetry="symmetric",
+                                                    coarse_solver="splu", max_coarse=500)
+        self.M = self.ml.aspreconditioner(cycle="V")
+        self.tol, self.maxiter = tol, maxiter
+        self.iterations = 0
+
+    def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        count = [0]
+
+        def callback(_):
+            count[0] += 1
+
+        x, info = spla.cg(self.A, b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter,
+                          M=self.M, callback=callback)
+        self.iterations = count[0]
+        if info != 0 or not np.all(np.isfinite(x)):
+            res = np.linalg.norm(b - self.A @ x) / max(np.linalg.norm(b), 1e-300)
+            raise DivergenceError(f"AMG-CG did not converge in {self.iterations} iterations "
+                                  f"(relative residual {res:.2e} > tol {self.tol:.1e}); "
+                                  "use solver = 'direct' or loosen tol")
+        return x
+
+
+def make_solver(A: sp.spmatrix, kind: str, near_null: np.ndarray, tol: float, dynamic: bool):
+    """A solver for ``A``; ``kind='auto'`` picks by size and by how often it is reused."""
+    if kind == "auto":
+        limit = DIRECT_MAX_DOFS_DYNAMIC if dynamic else DIRECT_MAX_DOFS_STATIC
+        kind = "direct" if A.shape[0] <= limit else "amg"
+    return DirectSolver(A) if kind == "direct" else AMGSolver(A, near_null, tol)
