@@ -1,0 +1,53 @@
+"""The command line: list, run, summary.json and probes.csv, and refused input."""
+import csv
+import json
+
+import pytest
+
+from mpsfsi.cli import main
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "plate-static" in out and "plate-vibration" in out
+
+
+def test_run_writes_summary_and_probes(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "plate-static", "--set", "grid=0.08", "--out", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["case"] == "plate-static" and summary["preset"] == "coarse"
+    assert summary["parameters"]["grid"] == 0.08
+    assert summary["sizes"]["elements"] == 5 * 5 * 2
+    assert set(summary["versions"]) >= {"numpy", "scikit-fem", "pyamg", "gmsh"}
+    m = summary["metrics"]["center_deflection"]
+    assert set(m) == {"value", "reference", "rel_error", "unit"} and m["unit"] == "m"
+    assert m["rel_error"] == pytest.approx((m["value"] - m["reference"]) / m["reference"])
+    assert summary["metrics"]["solve_time"]["reference"] is None
+    rows = list(csv.reader((out / "probes.csv").open()))
+    assert rows[0][0] == "t" and "center_uy" in rows[0]
+    assert float(rows[1][rows[0].index("center_uy")]) == m["value"]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["run", "plate-statc"], "did you mean 'plate-static'"),
+    (["run", "plate-static", "--preset", "fien"], "did you mean 'fine'"),
+    (["run", "plate-static", "--set", "gird=0.02"], "did you mean 'grid'"),
+    (["run", "plate-static", "--set", "grid"], "expected key=value"),
+    (["run", "plate-static", "--set", "layers=two"], "expected a int"),
+    (["run", "plate-static", "--set", "E=-1"], "material.E = -1.0"),
+    (["run", "plate-static", "--set", "element=Hex27"], "element = 'Hex27'"),
+])
+def test_bad_input_exits_nonzero_and_writes_nothing(tmp_path, capsys, argv, match):
+    out = tmp_path / "never"
+    assert main([*argv, "--out", str(out)]) == 2
+    assert match in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_output_path_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("")
+    assert main(["run", "plate-static", "--out", str(f / "sub")]) == 2
+    assert "cannot write there" in capsys.readouterr().err
