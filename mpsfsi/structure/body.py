@@ -143,7 +143,8 @@ class ElasticStructure:
         du = u - u0
         f_other = 0.5 * ((self._f_prev - self.f_gravity)[fr] + (f - self.f_gravity)[fr])
         self.work += float(du @ f_other)
-        self.dissipated += float(du @ self.integrator.damping(0.5 * (v0 + v)))
+        if self.integrator.C is not None:
+            self.dissipated += float(du @ (self.integrator.C @ (0.5 * (v0 + v))))
         self.u[fr], self.v[fr], self.a[fr] = u, v, a
         self._f_prev = f.copy()
         self.time += self.dt

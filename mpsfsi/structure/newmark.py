@@ -48,12 +48,12 @@ class Newmark:
         self.b1, self.b2 = rayleigh
         self.coef = NewmarkCoefficients(dt)
         a0, a1 = self.coef.a[:2]
-        C = self.b1 * M + self.b2 * K
-        self.solver = make_solver((K + a0 * M + a1 * C).tocsr())
+        self.C = (self.b1 * M + self.b2 * K).tocsr() if (self.b1 or self.b2) else None
+        self.solver = make_solver((K + a0 * M + (a1 * self.C if self.C is not None else 0)).tocsr())
 
     def damping(self, x: np.ndarray) -> np.ndarray:
-        """C x."""
-        return self.b1 * (self.M @ x) + self.b2 * (self.K @ x)
+        """C x (zero without damping)."""
+        return self.C @ x if self.C is not None else np.zeros_like(x)
 
     def initial_acceleration(self, u, v, f) -> np.ndarray:
         """a_0 = M^-1 (f - C v - K u)."""
@@ -65,8 +65,11 @@ class Newmark:
     def step(self, u, v, a, f_next):
         """One step (Eqs 16-19): returns (u, v, a) at t + dt for the load ``f_next``."""
         a0, a1, a2, a3, a4, a5, a6, a7 = self.coef.a
-        rhs = f_next + self.M @ (a0 * u + a2 * v + a3 * a) + self.damping(a1 * u + a4 * v + a5 * a)
-        u_new = self.solver.solve(rhs, x0=u)
+        rhs = f_next + self.M @ (a0 * u + a2 * v + a3 * a)
+        if self.C is not None:
+            rhs += self.C @ (a1 * u + a4 * v + a5 * a)
+        guess = u + self.coef.dt * v + 0.5 * self.coef.dt**2 * a  # explicit predictor for CG
+        u_new = self.solver.solve(rhs, x0=guess)
         a_new = a0 * (u_new - u) - a2 * v - a3 * a
         v_new = v + a6 * a + a7 * a_new
         return u_new, v_new, a_new

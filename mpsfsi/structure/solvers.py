@@ -3,8 +3,9 @@
 Both factor or set up once and are reused for every right-hand side: the matrix of a
 linear problem does not change between steps.
 
-- :class:`DirectSolver`: SuperLU with the MMD(A^T + A) ordering (several times less
-  fill than the default COLAMD on these meshes).
+- :class:`DirectSolver`: SuperLU in symmetric mode (diagonal pivots, MMD(A^T + A)
+  ordering): on the 31k-DOF plate it factors in 3.0 s against 10.4 s with partial
+  pivoting, and each solve costs 34 ms against 59 ms.
 - :class:`AMGSolver`: CG preconditioned by PyAMG smoothed aggregation with the six
   rigid-body modes as near-null-space (without them, SA needs ~10x more iterations).
 """
@@ -17,11 +18,13 @@ import scipy.sparse.linalg as spla
 
 from mpsfsi.errors import DivergenceError
 
-# Choice of 'auto' (see benchmarks/structure_step.py): a factorisation reused over many
-# Newmark steps costs least up to a few 1e5 DOFs; for a single static solve AMG-CG
-# overtakes the factorisation above a few 1e4 DOFs.
+# Choice of 'auto' (benchmarks/structure_step.py, HexS2 plate, dt = 2e-5 s): a reused
+# factorisation solves a Newmark step in 84 ms at 55k DOFs where AMG-CG needs 45
+# iterations and seconds, so dynamics factor up to where the factor's memory (a few
+# GB) becomes the limit; a single static solve pays the factorisation once, and
+# AMG-CG's setup + solve overtakes it from a few 1e4 DOFs.
 DIRECT_MAX_DOFS_STATIC = 30_000
-DIRECT_MAX_DOFS_DYNAMIC = 300_000
+DIRECT_MAX_DOFS_DYNAMIC = 200_000
 
 
 def rigid_body_modes(doflocs: np.ndarray, components: list[np.ndarray]) -> np.ndarray:
@@ -46,12 +49,13 @@ def rigid_body_modes(doflocs: np.ndarray, components: list[np.ndarray]) -> np.nd
 
 
 class DirectSolver:
-    """Sparse LU factorisation, computed once, reused for every solve."""
+    """Sparse LU factorisation of an SPD matrix, computed once, reused for every solve."""
 
     name = "direct"
 
     def __init__(self, A: sp.spmatrix):
-        self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A")
+        self.lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                            options={"SymmetricMode": True})
         self.iterations = 0
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
