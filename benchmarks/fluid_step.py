@@ -1,0 +1,90 @@
+"""Time per MPS step of 3D dam-break particle sets, split by phase (prints tables, asserts nothing).
+
+A water column L x 2L x L in a tank 4L x 2.5L x L (one wall + two ghost layers), with
+L / l0 chosen for about 2e4 and 1e5 fluid particles (5e5 with --large). For each set:
+median time per phase over several steps, particle-steps per second, PPE iterations;
+then the log-log slope of step time vs N, the SpMV memory bandwidth of the PPE matrix
+against a NumPy copy measured in the same run, and AMG-CG vs Jacobi-CG on one PPE.
+
+    python benchmarks/fluid_step.py [--large] [--steps 5]
+"""
+import argparse
+import time
+
+import numpy as np
+
+from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
+from mpsfsi.fluid.particles import FLUID
+
+PHASES = ("neighbours", "density", "ppe_assembly", "ppe_solve", "rest")
+
+
+def dam_break_3d(n_fluid: int, L: float = 0.2):
+    m = max(2, 2 * round((n_fluid / 2) ** (1 / 3) / 2))     # even, so that 2.5 L is whole in l0
+    l0 = L / m
+    tank = ((0.0, 0.0, 0.0), (4 * L, 2.5 * L, L))
+    parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0, 0), (L, 2 * L, L), l0, tank=tank))
+    return parts, l0
+
+
+def median_of(fn, repeat=7):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def copy_bandwidth(nbytes=400_000_000):
+    a = np.ones(nbytes // 8)
+    b = np.empty_like(a)
+    return 2 * a.nbytes / median_of(lambda: np.copyto(b, a), 5)       # read + write
+
+
+def spmv_bandwidth(A):
+    x = np.ones(A.shape[1])
+    t = median_of(lambda: A @ x, 10)
+    nbytes = A.data.nbytes + A.indices.nbytes + A.indptr.nbytes + 2 * x.nbytes
+    return nbytes / t, t
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--large", action="store_true", help="also run the 5e5-particle set")
+    ap.add_argument("--steps", type=int, default=5, help="timed steps per set (after one warm-up step)")
+    args = ap.parse_args()
+    sizes = [20_000, 100_000] + ([500_000] if args.large else [])
+    rows, last = [], None
+    print(f"{'N total':>9} {'N fluid':>8} {'l0 (m)':>8} " + " ".join(f"{p:>12}" for p in PHASES)
+          + f" {'step (s)':>9} {'PPE it':>6} {'part-steps/s':>12}")
+    for n_fluid in sizes:
+        parts, l0 = dam_break_3d(n_fluid)
+        solver = MPSSolver(parts, MPSParams(l0=l0, dim=3))
+        solver.step()                                   # warm-up: compilation, first list
+        infos = [solver.step() for _ in range(args.steps)]
+        phase = {p: np.median([i["timings"][p] for i in infos]) for p in PHASES}
+        total = float(np.median([sum(i["timings"].values()) for i in infos]))
+        its = int(np.median([i["ppe_iterations"] for i in infos]))
+        rows.append((parts.n, total))
+        print(f"{parts.n:>9} {parts.count(FLUID):>8} {l0:>8.4f} " + " ".join(f"{phase[p]:>12.3f}" for p in PHASES)
+              + f" {total:>9.3f} {its:>6} {parts.n / total:>12.3g}")
+        last = solver
+    n, t = np.array(rows).T
+    if len(n) > 1:
+        print(f"\nlog-log slope of step time vs N: {np.polyfit(np.log(n), np.log(t), 1)[0]:.2f}")
+    A, b = last.ppe_system
+    bw, t_spmv = spmv_bandwidth(A)
+    copy = copy_bandwidth()
+    print(f"\nPPE matrix {A.shape[0]} rows, {A.nnz} nonzeros ({A.nnz / A.shape[0]:.0f} per row)")
+    print(f"SpMV {t_spmv * 1e3:.1f} ms: {bw / 1e9:.1f} GB/s; NumPy copy {copy / 1e9:.1f} GB/s "
+          f"(SpMV at {bw / copy:.0%} of copy)")
+    print(f"\n{'solver':>8} {'iterations':>10} {'time (s)':>9} {'residual':>9}")
+    for method in ("amg", "jacobi"):
+        t0 = time.perf_counter()
+        res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000)
+        print(f"{method:>8} {res.iterations:>10} {time.perf_counter() - t0:>9.2f} {res.residual:>9.1e}")
+
+
+if __name__ == "__main__":
+    main()

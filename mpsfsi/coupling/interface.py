@@ -1,0 +1,216 @@
+"""The fluid-structure interface of one elastic body (paper Section 3, Eqs 24-27).
+
+The interface is the body's wetted facets (a Gmsh physical group). Interface
+particles (one wall layer and two ghost layers, Fig 2) are seeded behind those
+facets only, on the fluid's lattice of spacing l0, and each remembers its host
+facet point X (the projection on the facet) and its depth d behind the facet:
+its position is X + u(X) - d n.
+
+Two transfers are offered, both built once as sparse operators (the interface
+moves by micrometres to millimetres, far less than l0):
+
+``'shape'`` (default)
+    Displacement and velocity at X from the finite element shape functions of the
+    host facet (exact for the FE field at any mesh/particle size ratio); forces
+    are the particle tractions -p n A distributed with the same shape functions
+    (the transpose), so the total force and moment are those of the particles to
+    round-off.
+``'kernel'`` (the paper's KFBI)
+    Nodal pressure p_m = sum_i p_i W(r_im) / sum_i W(r_im) over interface
+    particles within r_ei = 0.5 r_e,grad (Eq 26) and consistent nodal forces from
+    that nodal pressure field integrated over the facets; particle displacement
+    w_k = sum_m u_m W(r_mk) / sum_m W(r_mk) over nodes within r_ei (Eq 27). A node
+    or particle with no partner inside r_ei (mesh coarser than the particles)
+    takes the shape-function value instead, so every value is defined.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import skfem
+from scipy.spatial import cKDTree
+
+from mpsfsi.structure import elasticity
+
+TRANSFERS = ("shape", "kernel")
+LAYERS = 3  # one wall layer + two ghost layers (Fig 2)
+
+
+def kernel_weight(r: np.ndarray, re: float) -> np.ndarray:
+    """MPS kernel (Eq 3): re / (0.85 r + 0.15 re) - 1 for r < re, else 0."""
+    return np.where(r < re, re / (0.85 * r + 0.15 * re) - 1.0, 0.0)
+
+
+def _row_normalised(rows, cols, w, shape) -> sp.csr_matrix:
+    A = sp.csr_matrix((w, (rows, cols)), shape=shape)
+    s = np.asarray(A.sum(axis=1)).ravel()
+    return sp.diags(np.where(s > 0, 1.0 / np.where(s > 0, s, 1.0), 0.0)) @ A
+
+
+class Interface:
+    """Wetted facets of an elastic structure and the particles standing for them.
+
+    Parameters
+    ----------
+    structure : ElasticStructure
+    wetted : tuple of str
+        Facet groups in contact with the fluid.
+    l0 : float, m
+        Particle spacing of the fluid.
+    origin : array_like, shape (3,), m
+        A point of the fluid lattice's cell corners (lattice points are at
+        origin + l0 (i + 1/2)).
+    transfer : {'shape', 'kernel'}
+    re_grad : float, in units of l0
+        Gradient radius; r_ei = 0.5 re_grad l0 (Eq 26).
+
+    Attributes
+    ----------
+    X : ndarray, shape (n, 3), m
+        Host facet point of every interface particle.
+    depth : ndarray, shape (n,), m
+        Distance behind the facet: l0/2 (wall layer), 3 l0/2, 5 l0/2 (ghosts).
+    layer : ndarray, shape (n,), int
+        0 for the wall layer, 1 and 2 for the ghost layers.
+    normal : ndarray, shape (3,)
+        Outward unit normal of the wetted face (into the fluid).
+    area : float, m2
+        Facet area each wall-layer particle stands for (l0^2).
+    """
+
+    def __init__(self, structure, wetted: tuple[str, ...], l0: float, origin=(0.0, 0.0, 0.0),
+                 transfer: str = "shape", re_grad: float = 2.1):
+        if transfer not in TRANSFERS:
+            raise ValueError(f"transfer = {transfer!r}: must be one of {', '.join(TRANSFERS)}")
+        self.structure = structure
+        self.l0 = float(l0)
+        self.transfer = transfer
+        self.rei = 0.5 * re_grad * self.l0
+        mesh = structure.mesh
+        self.facets = np.concatenate([mesh.boundaries[name] for name in wetted])
+        self.axis, self.normal = self._plane_normal(mesh, self.facets, wetted)
+        self.X, self.depth, self.layer = self._seed(mesh, np.asarray(origin, float))
+        self.area = self.l0**2
+        basis = structure.basis
+        # shape-function operator: u at X, rows grouped by component (3 n)
+        self.P = basis.probes(self.X.T).tocsr()
+        self.wall = np.nonzero(self.layer == 0)[0]
+        if transfer == "kernel":
+            self._build_kernel_operators(mesh, basis)
+
+    # --- geometry -------------------------------------------------------------
+    @staticmethod
+    def _plane_normal(mesh, facets, wetted):
+        pts = mesh.p[:, mesh.facets[:, facets].ravel()]
+        spread = np.ptp(pts, axis=1)
+        axis = int(np.argmin(spread))
+        if spread[axis] > 1e-9 * spread.max():
+            raise ValueError(f"wetted = {wetted!r}: the interface must be a plane normal to x, y or z")
+        # outward: from the body's centroid towards the face
+        side = np.sign(pts[axis].mean() - mesh.p[axis].mean())
+        n = np.zeros(3)
+        n[axis] = side
+        return axis, n
+
+    def _seed(self, mesh, origin):
+        """Lattice points over the (rectangular) wetted face, LAYERS deep behind it."""
+        l0, axis = self.l0, self.axis
+        pts = mesh.p[:, mesh.facets[:, self.facets].ravel()]
+        lo, hi = pts.min(axis=1), pts.max(axis=1)
+        plane = [d for d in range(3) if d != axis]
+        axes = []
+        for d in plane:
+            i0 = np.ceil((lo[d] - origin[d]) / l0 - 0.5 - 1e-9)
+            i1 = np.floor((hi[d] - origin[d]) / l0 - 0.5 + 1e-9)
+            axes.append(origin[d] + l0 * (np.arange(i0, i1 + 1) + 0.5))
+        if min(len(a) for a in axes) == 0:
+            raise ValueError(f"l0 = {l0}: larger than the wetted face ({np.ptp(pts, axis=1)[plane]} m); "
+                             "refine the particles")
+        g0, g1 = np.meshgrid(*axes, indexing="ij")
+        face = np.zeros((g0.size, 3))
+        face[:, plane[0]], face[:, plane[1]] = g0.ravel(), g1.ravel()
+        face[:, axis] = pts[axis, 0]
+        layer = np.repeat(np.arange(LAYERS), len(face))
+        return np.tile(face, (LAYERS, 1)), l0 * (layer + 0.5), layer
+
+    # --- positions ------------------------------------------------------------
+    def positions(self) -> np.ndarray:
+        """Current particle positions X + u(X) - d n, shape (n, 3), m."""
+        return self.X + self.displacement() - self.depth[:, None] * self.normal
+
+    def displacement(self) -> np.ndarray:
+        """Particle displacement, shape (n, 3), m."""
+        return self._to_particles(self.structure.u)
+
+    def velocity(self) -> np.ndarray:
+        """Particle velocity, shape (n, 3), m/s."""
+        return self._to_particles(self.structure.v)
+
+    def _to_particles(self, field: np.ndarray) -> np.ndarray:
+        if self.transfer == "kernel":
+            nodal = field[self.structure.basis.nodal_dofs].T  # (n_vertices, 3)
+            return self.K27 @ nodal + self.fallback27 @ (self.P @ field).reshape(3, -1).T
+        return (self.P @ field).reshape(3, -1).T
+
+    # --- forces ---------------------------------------------------------------
+    def nodal_forces(self, p_wall: np.ndarray) -> np.ndarray:
+        """Load vector of the structure from the wall-layer particle pressures, N.
+
+        Parameters
+        ----------
+        p_wall : ndarray, shape (n_wall,), Pa
+            Pressure of each wall-layer particle, at its host facet point.
+        """
+        if self.transfer == "kernel":
+            p_nodes = self.K26 @ p_wall  # Eq 26, with the shape-function fallback folded in
+            return elasticity.pressure_load(self.fbasis, self.fbasis_scalar.interpolate(p_nodes))
+        traction = -np.outer(p_wall * self.area, self.normal)  # (n_wall, 3)
+        F = np.zeros((len(self.X), 3))
+        F[self.wall] = traction
+        return self.P.T @ F.T.ravel()
+
+    def total_force(self, p_wall: np.ndarray) -> np.ndarray:
+        """Force the particle pressures exert on the face: -sum p_i A n, N (shape (3,))."""
+        return -np.sum(p_wall) * self.area * self.normal
+
+    def total_moment(self, p_wall: np.ndarray, about=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Moment of the particle pressures about ``about`` (at the host points), N m."""
+        r = self.X[self.wall] - np.asarray(about)
+        return np.cross(r, -np.outer(p_wall * self.area, self.normal)).sum(axis=0)
+
+    # --- kernel (paper) operators ----------------------------------------------
+    def _build_kernel_operators(self, mesh, basis):
+        verts = np.unique(mesh.facets[:, self.facets])
+        xv = mesh.p[:, verts].T
+        xw = self.X[self.wall]
+        nv = mesh.p.shape[1]
+        # Eq 26: nodes <- wall particles within r_ei
+        tree = cKDTree(xw)
+        pairs = tree.query_ball_point(xv, r=self.rei)
+        rows = np.repeat(verts, [len(c) for c in pairs])
+        cols = np.concatenate([np.asarray(c, dtype=int) for c in pairs]) if len(rows) else np.zeros(0, int)
+        w = kernel_weight(np.linalg.norm(mesh.p[:, rows].T - xw[cols], axis=1), self.rei)
+        K26 = _row_normalised(rows, cols, w, (nv, len(xw)))
+        # fallback: nodes without a particle in r_ei take the shape-weighted mean of
+        # the particles on their facets (rows of P^T restricted to the node's dofs)
+        linear = skfem.CellBasis(mesh, skfem.ElementHex1())  # bilinear on facets: weights >= 0
+        S = linear.probes(xw.T).T.tocsr()  # (n_vertices, n_wall)
+        empty = np.asarray(K26.sum(axis=1)).ravel() == 0
+        self.K26 = (K26 + sp.diags(empty.astype(float)) @ _row_normalised(*_coo(S), S.shape)).tocsr()
+        # Eq 27: particles <- nodes within r_ei
+        tree_v = cKDTree(xv)
+        pairs = tree_v.query_ball_point(self.X, r=self.rei)
+        rows = np.repeat(np.arange(len(self.X)), [len(c) for c in pairs])
+        cols = verts[np.concatenate([np.asarray(c, dtype=int) for c in pairs])] if len(rows) else np.zeros(0, int)
+        w = kernel_weight(np.linalg.norm(self.X[rows] - mesh.p[:, cols].T, axis=1), self.rei)
+        self.K27 = _row_normalised(rows, cols, w, (len(self.X), nv))
+        lonely = np.asarray(self.K27.sum(axis=1)).ravel() == 0
+        self.fallback27 = sp.diags(lonely.astype(float)).tocsr()
+        self.fbasis = elasticity.facet_basis(basis, self.facets, self.structure.body.element)
+        self.fbasis_scalar = skfem.FacetBasis(mesh, skfem.ElementHex1(), facets=self.facets,
+                                              quadrature=self.fbasis.quadrature)
+
+
+def _coo(A):
+    A = A.tocoo()
+    return A.row, A.col, A.data

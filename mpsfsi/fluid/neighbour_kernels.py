@@ -1,0 +1,180 @@
+"""Cell-linked-list neighbour search kernels (the sums of Eqs 4-11 run over these lists).
+
+Particles are binned into a regular grid of cells (a parallel counting sort by
+cell); each particle then gathers the particles of the ``(2 reach + 1)^D`` cells
+around its own that lie within the list radius. Lists have a fixed capacity per
+particle; a kernel reports overflow and the orchestrator reallocates.
+
+Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in 2D.
+"""
+import numba
+import numpy as np
+
+from ._jit import njit, prange
+
+BAD_POSITION = 1
+"""Status of :func:`bin_particles`: a position is NaN or infinite."""
+
+
+def thread_count() -> int:
+    """Number of threads the parallel kernels run on."""
+    return numba.get_num_threads()
+
+
+@njit
+def bin_particles(x, lo, h, dims, nchunks, cell_of, cell_start, sorted_idx):
+    """Sort particles by cell (stable counting sort in ``nchunks`` parallel chunks).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    lo : ndarray, shape (D,), m
+        Lowest corner of the grid.
+    h : ndarray, shape (D,), m
+        Cell sizes.
+    dims : ndarray, shape (3,), int64
+        Cells per axis (``dims[2] = 1`` in 2D). Positions outside the grid are
+        clamped into its boundary cells.
+    nchunks : int
+        Number of chunks counted in parallel (see :func:`thread_count`).
+    cell_of : ndarray, shape (n,), int64, out
+        Cell of each particle.
+    cell_start : ndarray, shape (ncell + 1,), int64, out
+        Particles of cell c are ``sorted_idx[cell_start[c]:cell_start[c + 1]]``.
+    sorted_idx : ndarray, shape (n,), int64, out
+        Particle indices in cell order (ascending index within a cell).
+
+    Returns
+    -------
+    status : int
+        0, or BAD_POSITION if a position is not finite.
+    """
+    n, dim = x.shape
+    ncell = dims[0] * dims[1] * dims[2]
+    bad = 0
+    for i in prange(n):
+        c = 0
+        for d in range(3):
+            k = 0
+            if d < dim:
+                s = (x[i, d] - lo[d]) / h[d]
+                if np.isfinite(s):
+                    k = min(max(int(np.floor(s)), 0), dims[d] - 1)
+                else:
+                    bad += 1
+            c = c * dims[d] + k
+        cell_of[i] = c
+    chunk = (n + nchunks - 1) // nchunks
+    offset = np.zeros((nchunks, ncell), np.int64)
+    for t in prange(nchunks):
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            offset[t, cell_of[i]] += 1
+    total = 0
+    for c in range(ncell):
+        cell_start[c] = total
+        for t in range(nchunks):
+            m = offset[t, c]
+            offset[t, c] = total
+            total += m
+    cell_start[ncell] = total
+    for t in prange(nchunks):
+        for i in range(t * chunk, min(n, (t + 1) * chunk)):
+            c = cell_of[i]
+            sorted_idx[offset[t, c]] = i
+            offset[t, c] += 1
+    return BAD_POSITION if bad > 0 else 0
+
+
+@njit
+def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nbr, cnt):
+    """Neighbour lists: for each particle i, all j != i with |x_j - x_i| < radius.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    dims, cell_of, cell_start, sorted_idx
+        The grid and the output of :func:`bin_particles`.
+    reach : int
+        Cells searched on each side; the cell size times ``reach`` must be >= radius.
+    radius : float, m
+    nbr : ndarray, shape (n, capacity), int32, out
+        ``nbr[i, :cnt[i]]`` are the neighbours of i, in cell order.
+    cnt : ndarray, shape (n,), int32, out
+        Number of neighbours (the true number, also when it exceeds the capacity).
+
+    Returns
+    -------
+    overflow : int
+        Number of particles whose neighbours did not fit; 0 if all fit.
+    """
+    n, dim = x.shape
+    cap = nbr.shape[1]
+    r2 = radius * radius
+    overflow = 0
+    for i in prange(n):
+        c = cell_of[i]
+        cz = c % dims[2]
+        cy = (c // dims[2]) % dims[1]
+        cx = c // (dims[1] * dims[2])
+        k = 0
+        for ax in range(max(cx - reach, 0), min(cx + reach + 1, dims[0])):
+            for ay in range(max(cy - reach, 0), min(cy + reach + 1, dims[1])):
+                for az in range(max(cz - reach, 0), min(cz + reach + 1, dims[2])):
+                    cc = (ax * dims[1] + ay) * dims[2] + az
+                    for s in range(cell_start[cc], cell_start[cc + 1]):
+                        j = sorted_idx[s]
+                        if j == i:
+                            continue
+                        d2 = 0.0
+                        for d in range(dim):
+                            t = x[j, d] - x[i, d]
+                            d2 += t * t
+                        if d2 < r2:
+                            if k < cap:
+                                nbr[i, k] = j
+                            k += 1
+        cnt[i] = k
+        if k > cap:
+            overflow += 1
+    return overflow
+
+
+@njit
+def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
+    """Sub-lists of the pairs closer than ``radius`` (a smaller radius than the lists').
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    nbr, cnt
+        Neighbour lists of a larger radius (see :func:`build_neighbours`).
+    radius : float, m
+    out_nbr : ndarray, shape (n, capacity), int32, out
+    out_cnt : ndarray, shape (n,), int32, out
+
+    Returns
+    -------
+    overflow : int
+        Number of particles whose sub-list did not fit; 0 if all fit.
+    """
+    n, dim = x.shape
+    cap = out_nbr.shape[1]
+    r2 = radius * radius
+    overflow = 0
+    for i in prange(n):
+        k = 0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            d2 = 0.0
+            for d in range(dim):
+                t = x[j, d] - x[i, d]
+                d2 += t * t
+            if d2 < r2:
+                if k < cap:
+                    out_nbr[i, k] = j
+                k += 1
+        out_cnt[i] = k
+        if k > cap:
+            overflow += 1
+    return overflow
+

@@ -1,0 +1,111 @@
+"""Neighbour lists with a skin over a fixed cell grid (orchestrates ``neighbour_kernels``).
+
+The lists hold every pair closer than ``radius + skin`` when they were built; they
+stay valid for the pairs closer than ``radius`` until some particle has moved more
+than ``skin / 2``, so they are rebuilt only then (Verlet lists). Operators always
+test the actual distance, so a valid list gives the same sums as a fresh one.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import neighbour_kernels as nk
+
+
+class NeighbourList:
+    """Neighbour lists of particles inside a box, rebuilt when needed.
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (D,), m
+        The box the grid covers; particles outside are binned into its boundary
+        cells (still found, only slower).
+    radius : float, m
+        The largest interaction radius the lists serve.
+    skin : float, m
+        Extra list radius; lists are rebuilt once a particle moved more than skin / 2.
+    reach : int
+        Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
+
+    Attributes
+    ----------
+    nbr : ndarray, shape (n, capacity), int32
+        ``nbr[i, :cnt[i]]`` are the neighbours of particle i.
+    cnt : ndarray, shape (n,), int32
+    cell_order : ndarray, shape (n,), int64
+        Particle indices sorted by cell at the last build (a locality-friendly order).
+    h : ndarray, shape (D,), m
+        Cell sizes.
+    builds : int
+        Number of builds so far.
+    """
+
+    def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 1):
+        lo = np.asarray(lo, dtype=np.float64)
+        hi = np.asarray(hi, dtype=np.float64)
+        if not (radius > 0 and skin >= 0 and reach >= 1 and np.all(hi > lo)):
+            raise ValueError(f"NeighbourList: radius = {radius}, skin = {skin}, reach = {reach}, lo = {lo}, "
+                             f"hi = {hi}: need radius > 0, skin >= 0, reach >= 1 and hi > lo")
+        self.radius = float(radius)
+        self.skin = float(skin)
+        self.reach = int(reach)
+        list_radius = self.radius + self.skin
+        # cells a hair wider than list_radius / reach, so rounding in the binning never
+        # puts a neighbour one cell too far
+        cells = np.maximum(np.floor((hi - lo) / (list_radius / reach * (1 + 1e-9))), 1).astype(np.int64)
+        self.lo = lo
+        self.h = (hi - lo) / cells
+        self.dims = np.ones(3, np.int64)
+        self.dims[:len(cells)] = cells
+        self.nbr = np.zeros((0, 0), np.int32)
+        self.cnt = np.zeros(0, np.int32)
+        self.cell_order = np.zeros(0, np.int64)
+        self.builds = 0
+        self._x_ref = None
+
+    def build(self, x: np.ndarray) -> None:
+        """Rebuild the lists for positions ``x`` (shape (n, D), m), growing their capacity as needed."""
+        n = len(x)
+        cell_of = np.empty(n, np.int64)
+        cell_start = np.empty(int(self.dims.prod()) + 1, np.int64)
+        self.cell_order = np.empty(n, np.int64)
+        if nk.bin_particles(x, self.lo, self.h, self.dims, nk.thread_count(), cell_of, cell_start, self.cell_order):
+            bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
+            raise ValueError(f"particle {bad[0]} has a non-finite position {x[bad[0]].tolist()}")
+        if len(self.cnt) != n:
+            self.cnt = np.empty(n, np.int32)
+        while True:
+            if len(self.nbr) != n:
+                self.nbr = np.empty((n, max(self.nbr.shape[1], 8)), np.int32)
+            overflow = nk.build_neighbours(x, self.dims, self.reach, cell_of, cell_start, self.cell_order,
+                                           self.radius + self.skin, self.nbr, self.cnt)
+            if not overflow:
+                break
+            self.nbr = np.empty((n, int(self.cnt.max() * 1.2) + 4), np.int32)
+        self._x_ref = x.copy()
+        self.builds += 1
+
+    def is_valid(self, x: np.ndarray) -> bool:
+        """Whether the lists still hold every pair of ``x`` closer than ``radius``."""
+        if self._x_ref is None or self._x_ref.shape != x.shape:
+            return False
+        moved = np.sqrt(np.max(np.sum((x - self._x_ref) ** 2, axis=1), initial=0.0))
+        return 2 * moved <= self.skin
+
+    def update(self, x: np.ndarray) -> bool:
+        """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt."""
+        if self.is_valid(x):
+            return False
+        self.build(x)
+        return True
+
+    def restrict(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Lists of the pairs of ``x`` closer than ``radius`` (<= self.radius): (nbr, cnt)."""
+        n = len(x)
+        cnt = np.empty(n, np.int32)
+        cap = max(8, int(self.nbr.shape[1] * (radius / (self.radius + self.skin)) ** x.shape[1] * 1.5))
+        while True:
+            nbr = np.empty((n, cap), np.int32)
+            if not nk.restrict_neighbours(x, self.nbr, self.cnt, radius, nbr, cnt):
+                return nbr, cnt
+            cap = int(cnt.max() * 1.2) + 4

@@ -1,0 +1,251 @@
+"""MPS particle-interaction kernels: kernel function (Eq 3), number density (Eq 9),
+asymmetry vector (Eq 11), gradient (Eq 4), divergence (Eq 5), Laplacian (Eq 6),
+ghost-pressure interpolation and the pairwise collision model.
+
+Every kernel loops (``prange``) over the destination particles ``rows`` and gathers
+over their neighbour lists ``nbr[i, :cnt[i]]``, keeping the pairs with r < re; it
+writes only ``out[rows]``. Prefactors such as ``D / n0`` are passed in as ``coef``.
+"""
+import numpy as np
+
+from ._jit import njit, njit_inline, prange
+
+
+@njit_inline
+def weight(r, re):
+    """Kernel function W(r) of Eq 3 (dimensionless): re / (0.85 r + 0.15 re) - 1 for r < re, else 0."""
+    if r < re:
+        return re / (0.85 * r + 0.15 * re) - 1.0
+    return 0.0
+
+
+@njit
+def weights(r, re, out):
+    """W(r) of Eq 3 for an array of distances ``r`` (m) into ``out``."""
+    for k in prange(len(r)):
+        out[k] = weight(r[k], re)
+
+
+@njit
+def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
+    """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    nbr, cnt : neighbour lists (int32)
+    rows : ndarray, shape (m,), int64
+        Destination particles.
+    re : float, m
+    coef : float
+        D / n0 of Eq 11.
+    n_out : ndarray, shape (n,), out
+        n_i = sum_j W(r_ij) (dimensionless).
+    f_out : ndarray, shape (n, D), out
+        F_i = coef sum_j (r_j - r_i) / r_ij W(r_ij) (dimensionless).
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        ni = 0.0
+        for d in range(dim):
+            f_out[i, d] = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r = 0.0
+            for d in range(dim):
+                r += (x[j, d] - x[i, d]) ** 2
+            r = np.sqrt(r)
+            w = weight(r, re)
+            if w > 0.0:
+                ni += w
+                for d in range(dim):
+                    f_out[i, d] += coef * (x[j, d] - x[i, d]) / r * w
+        n_out[i] = ni
+
+
+@njit
+def laplacian(x, phi, nbr, cnt, rows, re, coef, out):
+    """Laplacian model, Eq 6: coef sum_j (phi_j - phi_i) W(r_ij), coef = 2 D / (lambda n0).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    phi : ndarray, shape (n, m)
+        m field components (e.g. the velocity, m/s).
+    nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    coef : float, 1/m2
+    out : ndarray, shape (n, m), out
+        Units of phi / m2.
+    """
+    dim = x.shape[1]
+    m = phi.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        for c in range(m):
+            out[i, c] = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r = 0.0
+            for d in range(dim):
+                r += (x[j, d] - x[i, d]) ** 2
+            w = coef * weight(np.sqrt(r), re)
+            for c in range(m):
+                out[i, c] += (phi[j, c] - phi[i, c]) * w
+
+
+@njit
+def divergence(x, u, nbr, cnt, rows, re, coef, out):
+    """Divergence model, Eq 5: coef sum_j (u_j - u_i).(r_j - r_i) / r_ij^2 W(r_ij), coef = D / n0.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    u : ndarray, shape (n, D), m/s
+    nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    coef : float
+    out : ndarray, shape (n,), 1/s, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        acc = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r2 = 0.0
+            dot = 0.0
+            for d in range(dim):
+                t = x[j, d] - x[i, d]
+                r2 += t * t
+                dot += (u[j, d] - u[i, d]) * t
+            w = weight(np.sqrt(r2), re)
+            if w > 0.0:
+                acc += dot / r2 * w
+        out[i] = coef * acc
+
+
+@njit
+def gradient(x, p, nbr, cnt, rows, re, coef, use_pmin, out):
+    """Gradient model, Eq 4: coef sum_j (p_j + p_i) (r_j - r_i) / r_ij^2 W(r_ij), coef = D / n0.
+
+    With ``use_pmin`` the sum uses p_j - p_min,i instead of p_j + p_i, where p_min,i
+    is the smallest pressure among i and its neighbours within re: exact for a linear
+    field on a full lattice and always repulsive (the common stable variant).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    p : ndarray, shape (n,), Pa
+    nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    coef : float
+    use_pmin : bool
+    out : ndarray, shape (n, D), Pa/m, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        base = -p[i]
+        if use_pmin:
+            pmin = p[i]
+            for s in range(cnt[i]):
+                j = nbr[i, s]
+                r2 = 0.0
+                for d in range(dim):
+                    r2 += (x[j, d] - x[i, d]) ** 2
+                if r2 < re * re and p[j] < pmin:
+                    pmin = p[j]
+            base = pmin
+        for d in range(dim):
+            out[i, d] = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r2 = 0.0
+            for d in range(dim):
+                r2 += (x[j, d] - x[i, d]) ** 2
+            w = weight(np.sqrt(r2), re)
+            if w > 0.0:
+                f = coef * (p[j] - base) / r2 * w
+                for d in range(dim):
+                    out[i, d] += f * (x[j, d] - x[i, d])
+
+
+@njit
+def ghost_pressure(x, p, member, nbr, cnt, rows, re, rho, g, out):
+    """Pressure of ghost particles from their PPE neighbours, shifted hydrostatically.
+
+    p_i = sum_j W(r_ij) (p_j + rho g.(r_i - r_j)) / sum_j W(r_ij) over the neighbours
+    j with ``member[j]`` (fluid and wall particles), exact for a hydrostatic field;
+    0 if there is none.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    p : ndarray, shape (n,), Pa
+    member : ndarray, shape (n,), bool
+    nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    rho : float, kg/m3
+    g : ndarray, shape (D,), m/s2
+    out : ndarray, shape (n,), Pa, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        num = 0.0
+        den = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            if not member[j]:
+                continue
+            r2 = 0.0
+            head = 0.0
+            for d in range(dim):
+                t = x[i, d] - x[j, d]
+                r2 += t * t
+                head += g[d] * t
+            w = weight(np.sqrt(r2), re)
+            num += w * (p[j] + rho * head)
+            den += w
+        out[i] = num / den if den > 0.0 else 0.0
+
+
+@njit
+def collision(x, v, nbr, cnt, rows, distance, restitution, out):
+    """Velocity change of the pairwise collision model (Koshizuka's MPS code).
+
+    For every neighbour j closer than ``distance`` that approaches i, the particle
+    gets -(1 + e)/2 ((v_i - v_j).n) n, n = (r_j - r_i) / r_ij: equal masses, and
+    the opposite change for j in its own row, so momentum is conserved between fluid
+    particles.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    v : ndarray, shape (n, D), m/s
+    nbr, cnt, rows
+        See :func:`density_and_asymmetry`.
+    distance : float, m
+    restitution : float
+        Coefficient e in [0, 1].
+    out : ndarray, shape (n, D), m/s, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        for d in range(dim):
+            out[i, d] = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r2 = 0.0
+            vn = 0.0
+            for d in range(dim):
+                t = x[j, d] - x[i, d]
+                r2 += t * t
+                vn += (v[i, d] - v[j, d]) * t
+            if r2 < distance * distance and vn > 0.0:
+                f = 0.5 * (1.0 + restitution) * vn / r2
+                for d in range(dim):
+                    out[i, d] -= f * (x[j, d] - x[i, d])

@@ -1,0 +1,472 @@
+"""Semi-implicit MPS time step (Section 2.1; Eqs 2-11 and 20).
+
+One step of :class:`MPSSolver`:
+
+1. predictor: v* = v + dt (nu <lap v> + g) for fluid particles (Eqs 2, 6), x* = x + dt v*;
+   moving-boundary particles move with their prescribed velocity;
+2. optional pairwise collision model (velocity and position corrections);
+3. particle number density n* (Eq 9) and free surface (Eqs 10-11);
+4. PPE with the mixed source term (Eq 8), p = 0 on the free surface, fluid and wall
+   particles unknown; ghost pressures interpolated (``operator_kernels.ghost_pressure``);
+5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*).
+
+Ghost particles take the kernel-weighted pressure of their fluid and wall neighbours,
+each shifted hydrostatically to the ghost's position (exact at rest). The collision
+model and the clamping of negative pressures are on by default: without them a 2D
+tank at rest gains kinetic energy until particles escape (a surface particle drifts
+onto an interior one and is expelled by the 1/r of Eq 4), with them it settles.
+
+The time step follows the CFL condition (Eq 20) with the fastest fluid particle's
+speed, but at least the free-fall speed over the fluid's initial height. The solver
+keeps its particles sorted by cell for memory locality; every array it returns is in
+the caller's original order.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import operator_kernels as ok
+from . import ppe
+from .neighbours import NeighbourList
+from .operators import lattice_constants
+from .particles import FLUID, GHOST_KINDS, KIND_NAMES, MOVING_KINDS, PPE_KINDS, Particles
+
+GRADIENTS = ("paper", "pmin")
+
+
+def _fail(name: str, value, why: str):
+    raise ValueError(f"{name} = {value!r}: {why}")
+
+
+@dataclass(frozen=True)
+class MPSParams:
+    """Parameters of the MPS fluid (defaults from the paper, Table 1 and Section 2.1).
+
+    Parameters
+    ----------
+    l0 : float, m
+        Initial particle spacing.
+    dim : {2, 3}
+        Space dimension D.
+    rho : float, kg/m3
+    nu : float, m2/s
+        Kinematic viscosity.
+    re_grad, re_lap : float, in units of l0
+        Radii of the gradient, divergence and number density (Eqs 4, 5, 9, 11), and
+        of the Laplacian (Eq 6).
+    gamma : float in [0, 1]
+        Weight of the number-density term of the mixed PPE source (Eq 8).
+    surface_thresholds : (beta, interior)
+        n / n0 below beta: free surface (Eq 10); above interior: inside; between,
+        the asymmetry test of Eq 11 decides.
+    alpha : float
+        Surface if |F| > alpha |F|0 (Eq 11).
+    courant : float in (0, 1]
+        Courant number C of Eq 20.
+    dt_max : float, s
+        Upper bound of the adaptive time step.
+    ppe_solver : {'amg', 'jacobi', 'bicgstab'}
+    ppe_tol : float
+        Relative residual of the PPE solve.
+    ppe_maxiter : int
+    gradient : {'paper', 'pmin'}
+        Eq 4 as printed (p_j + p_i) or the p_j - p_min,i variant.
+    clamp_negative_pressure : bool
+        Set negative PPE pressures to zero before the gradient (Koshizuka's MPS code).
+    compressibility : float, 1/Pa
+        Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
+        the matrix is positive definite also without a free surface (water: 4.5e-10).
+    collision : bool
+        Apply the pairwise collision model.
+    collision_distance : float, in units of l0
+    restitution : float in [0, 1]
+    resort_interval : int
+        Steps between re-sorting the particle arrays by cell.
+    skin : float, in units of l0
+        Extra neighbour-list radius; lists are rebuilt once a particle moved skin / 2.
+    """
+
+    l0: float
+    dim: int = 3
+    rho: float = 1000.0
+    nu: float = 1e-6
+    re_grad: float = 2.1
+    re_lap: float = 4.01
+    gamma: float = 0.01
+    surface_thresholds: tuple[float, float] = (0.8, 0.97)
+    alpha: float = 0.9
+    courant: float = 0.2
+    dt_max: float = math.inf
+    ppe_solver: str = "amg"
+    ppe_tol: float = 1e-8
+    ppe_maxiter: int = 1000
+    gradient: str = "paper"
+    clamp_negative_pressure: bool = True
+    compressibility: float = 4.5e-10
+    collision: bool = True
+    collision_distance: float = 0.5
+    restitution: float = 0.2
+    resort_interval: int = 10
+    skin: float = 0.4
+
+    def __post_init__(self):
+        for name in ("l0", "rho", "re_grad", "re_lap", "alpha", "dt_max", "ppe_tol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                _fail(name, value, "must be a number > 0")
+        if not math.isfinite(self.l0):
+            _fail("l0", self.l0, "must be finite")
+        if self.dim not in (2, 3):
+            _fail("dim", self.dim, "must be 2 or 3")
+        if not (self.nu >= 0 and math.isfinite(self.nu)):
+            _fail("nu", self.nu, "must be a finite number >= 0")
+        if self.re_grad <= 1 or self.re_lap <= 1:
+            _fail("re_grad" if self.re_grad <= 1 else "re_lap", min(self.re_grad, self.re_lap),
+                  "radii (in units of l0) must exceed 1 to reach the nearest neighbours")
+        if not 0 <= self.gamma <= 1:
+            _fail("gamma", self.gamma, "must lie in [0, 1] (the paper uses 0.01)")
+        beta, interior = self.surface_thresholds
+        if not 0 < beta <= interior <= 1:
+            _fail("surface_thresholds", self.surface_thresholds, "need 0 < beta <= interior <= 1")
+        if not 0 < self.courant <= 1:
+            _fail("courant", self.courant, "must lie in (0, 1]")
+        if self.ppe_solver not in ppe.SOLVERS:
+            _fail("ppe_solver", self.ppe_solver, f"must be one of {', '.join(ppe.SOLVERS)}")
+        if self.ppe_tol >= 1:
+            _fail("ppe_tol", self.ppe_tol, "a relative residual must be < 1")
+        if not (isinstance(self.ppe_maxiter, int) and self.ppe_maxiter >= 1):
+            _fail("ppe_maxiter", self.ppe_maxiter, "must be an integer >= 1")
+        if self.gradient not in GRADIENTS:
+            _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
+        if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
+            _fail("compressibility", self.compressibility, "must be a finite number >= 0")
+        if not 0 < self.collision_distance < 1:
+            _fail("collision_distance", self.collision_distance, "must lie in (0, 1) (units of l0)")
+        if not 0 <= self.restitution <= 1:
+            _fail("restitution", self.restitution, "must lie in [0, 1]")
+        if not (isinstance(self.resort_interval, int) and self.resort_interval >= 1):
+            _fail("resort_interval", self.resort_interval, "must be an integer >= 1")
+        if not (self.skin >= 0 and math.isfinite(self.skin)):
+            _fail("skin", self.skin, "must be a finite number >= 0 (units of l0)")
+
+
+class MPSSolver:
+    """Semi-implicit MPS fluid with wall, ghost and moving-boundary particles.
+
+    Parameters
+    ----------
+    particles : Particles
+        Initial state; not modified (read the state back from :attr:`particles`).
+    params : MPSParams
+    gravity : array_like, shape (D,), m/s2, optional
+        Default (0, -9.81) in 2D, (0, -9.81, 0) in 3D.
+    domain : (lo, hi), optional
+        Box that no particle may leave, m. Default: the bounding box of the initial
+        particles, enlarged by 2 r_e,lap on every side and by its own height upward.
+
+    Attributes
+    ----------
+    time : float, s
+    n_steps : int
+    grad, lap : LatticeConstants
+        n0, lambda, |F|0 for the gradient and the Laplacian radius.
+    ppe_system : (scipy.sparse.csr_matrix, ndarray) or None
+        Matrix and right-hand side of the last PPE, for diagnostics and benchmarks.
+    """
+
+    def __init__(self, particles: Particles, params: MPSParams, gravity=None, domain=None):
+        if particles.dim != params.dim:
+            _fail("params.dim", params.dim, f"the particles are {particles.dim}-dimensional")
+        if particles.count(FLUID) == 0:
+            _fail("particles", f"{particles.n} particles", "there is no fluid particle")
+        dim, l0 = params.dim, params.l0
+        self.params = params
+        self.gravity = np.zeros(dim)
+        self.gravity[1] = -9.81
+        if gravity is not None:
+            self.gravity = np.asarray(gravity, dtype=np.float64)
+            if self.gravity.shape != (dim,) or not np.all(np.isfinite(self.gravity)):
+                _fail("gravity", gravity, f"must be {dim} finite numbers (m/s2)")
+        self.grad = lattice_constants(dim, params.re_grad * l0, l0)
+        self.lap = lattice_constants(dim, params.re_lap * l0, l0)
+        if domain is None:
+            lo, hi = particles.x.min(axis=0), particles.x.max(axis=0)
+            margin = 2 * params.re_lap * l0
+            lo, hi = lo - margin, hi + margin
+            hi[1] += hi[1] - lo[1]
+        else:
+            lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
+            if lo.shape != (dim,) or hi.shape != (dim,) or np.any(hi <= lo):
+                _fail("domain", domain, f"must be (lo, hi) with {dim} coordinates each and hi > lo")
+            outside = np.flatnonzero(np.any((particles.x < lo) | (particles.x > hi), axis=1))
+            if outside.size:
+                _fail("domain", domain, f"particle {outside[0]} at {particles.x[outside[0]].tolist()} is outside")
+        self.domain = (lo, hi)
+        g = float(np.linalg.norm(self.gravity))
+        height = np.ptp(particles.x[particles.indices(FLUID)] @ self.gravity) / g + l0 if g > 0 else 0.0
+        self._u_fall = math.sqrt(2 * g * height)
+        self.time = 0.0
+        self.n_steps = 0
+        self.ppe_system = None
+        self._x = particles.x.copy()
+        self._v = particles.v.copy()
+        self._p = particles.p.copy()
+        self._kind = particles.kind.copy()
+        self._order = np.arange(particles.n)     # internal index -> original index
+        self._moving_ids = particles.indices(*MOVING_KINDS)
+        self._surface = np.zeros(particles.n, bool)
+        self._density = np.zeros(particles.n)
+        self._list = NeighbourList(lo, hi, max(params.re_grad, params.re_lap) * l0, params.skin * l0)
+        self._steps_since_sort = 0
+        self._index_kinds()
+
+    # --- state in the caller's order -------------------------------------------
+
+    def _original(self, a: np.ndarray) -> np.ndarray:
+        out = np.empty_like(a)
+        out[self._order] = a
+        return out
+
+    @property
+    def particles(self) -> Particles:
+        """Current state (a copy, in the original particle order)."""
+        return Particles(self._original(self._x), self._original(self._kind),
+                         self._original(self._v), self._original(self._p))
+
+    @property
+    def free_surface(self) -> np.ndarray:
+        """Free-surface flags of the last step (Eqs 10-11), shape (n,), original order."""
+        return self._original(self._surface)
+
+    @property
+    def number_density(self) -> np.ndarray:
+        """Particle number density n* of the last step (Eq 9), shape (n,), original order."""
+        return self._original(self._density)
+
+    def set_moving(self, x, v) -> None:
+        """Prescribe moving-boundary particles (kinds MOVING, MOVING_GHOST).
+
+        Parameters
+        ----------
+        x : array_like, shape (k, D), m
+            Positions now, in the original order of the moving particles.
+        v : array_like, shape (k, D), m/s
+            Velocities; during the next step the particles move by ``v dt``.
+        """
+        shape = (len(self._moving_ids), self.params.dim)
+        x = np.asarray(x, dtype=np.float64)
+        v = np.asarray(v, dtype=np.float64)
+        if x.shape != shape or v.shape != shape:
+            _fail("set_moving", (x.shape, v.shape), f"positions and velocities must both have shape {shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            _fail("set_moving", "x, v", "contain NaN or infinite values")
+        inverse = np.empty_like(self._order)
+        inverse[self._order] = np.arange(len(self._order))
+        k = inverse[self._moving_ids]
+        self._x[k] = x
+        self._v[k] = v
+
+    # --- diagnostics -------------------------------------------------------------
+
+    @property
+    def particle_mass(self) -> float:
+        """rho l0^D, kg (per unit length in z in 2D)."""
+        return self.params.rho * self.params.l0 ** self.params.dim
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of the fluid, sum 1/2 m |u|^2 (Eq 31), J (J/m in 2D)."""
+        return 0.5 * self.particle_mass * float(np.sum(self._v[self._fluid] ** 2))
+
+    def potential_energy(self) -> float:
+        """Gravitational potential energy of the fluid, -sum m g.r (Eq 31 with g pointing down), J."""
+        return -self.particle_mass * float(np.sum(self._x[self._fluid] @ self.gravity))
+
+    def stable_dt(self) -> float:
+        """Largest time step allowed, s.
+
+        The CFL condition of Eq 20, dt <= C l0 / u_max, where u_max is the speed of the
+        fastest fluid particle but at least sqrt(2 |g| H), the speed of a free fall over
+        the initial height H of the fluid (so that a fluid starting at rest does not
+        take a first step far longer than its flow will allow); bounded by half the
+        stability limit lambda / (2 D nu) of the explicit viscous term (Eq 6) and by
+        ``dt_max``.
+        """
+        P = self.params
+        u = max(float(np.sqrt(np.max(np.sum(self._v[self._fluid] ** 2, axis=1)))), self._u_fall)
+        dt = P.courant * P.l0 / u if u > 0 else math.inf
+        if P.nu > 0:
+            dt = min(dt, self.lap.lam / (4 * P.dim * P.nu))
+        return min(dt, P.dt_max)
+
+    # --- the step ------------------------------------------------------------------
+
+    def _index_kinds(self) -> None:
+        kind = self._kind
+        self._fluid = np.flatnonzero(kind == FLUID)
+        self._moving = np.flatnonzero(np.isin(kind, MOVING_KINDS))
+        self._ghosts = np.flatnonzero(np.isin(kind, GHOST_KINDS))
+        self._member = np.isin(kind, PPE_KINDS)
+        self._members = np.flatnonzero(self._member)
+
+    def _update_neighbours(self, may_sort: bool = False) -> None:
+        """Rebuild the lists if particles moved too far; then, if ``may_sort`` and due,
+        re-sort the arrays by cell first."""
+        if self._list.is_valid(self._x):
+            return
+        if may_sort and self._steps_since_sort >= self.params.resort_interval:
+            perm = self._list.cell_order            # from the previous build: still a good order
+            for name in ("_x", "_v", "_p", "_kind", "_order", "_surface", "_density"):
+                setattr(self, name, getattr(self, name)[perm])
+            self._index_kinds()
+            self._steps_since_sort = 0
+        try:
+            self._list.build(self._x)
+        except ValueError:
+            self._check(self.n_steps + 1)      # names the particle in the caller's numbering
+            raise
+
+    def step(self, dt: float | None = None) -> dict:
+        """Advance by one time step.
+
+        Parameters
+        ----------
+        dt : float, s, optional
+            Default :meth:`stable_dt`.
+
+        Returns
+        -------
+        info : dict
+            ``dt`` (s), ``ppe_iterations``, ``ppe_residual``, ``unknowns`` (PPE size),
+            ``surface`` (free-surface particles), ``timings`` (s per phase:
+            neighbours, density, ppe_assembly, ppe_solve, rest).
+
+        Raises
+        ------
+        ValueError
+            A NaN or a particle outside the domain after the step.
+        ppe.PPEConvergenceError
+            The pressure solve missed its tolerance.
+        """
+        P = self.params
+        dt = self.stable_dt() if dt is None else dt
+        if not (isinstance(dt, (int, float)) and 0 < dt < math.inf):
+            _fail("dt", dt, "must be a finite number > 0 (s)")
+        rho, g, dim = P.rho, self.gravity, P.dim
+        re_grad, re_lap = P.re_grad * P.l0, P.re_lap * P.l0
+        coef_grad = dim / self.grad.n0
+        coef_lap = 2 * dim / (self.lap.lam * self.lap.n0)
+        timings = dict.fromkeys(("neighbours", "density", "ppe_assembly", "ppe_solve", "rest"), 0.0)
+        clock = time.perf_counter()
+
+        def lap_time(phase):
+            nonlocal clock
+            now = time.perf_counter()
+            timings[phase] += now - clock
+            clock = now
+
+        # 1. predictor (at x^n); the only place where the arrays may be re-sorted
+        self._update_neighbours(may_sort=True)
+        lap_time("neighbours")
+        x, v, f = self._x, self._v, self._fluid
+        accel = np.broadcast_to(g, (len(f), dim))
+        if P.nu > 0:
+            lap = np.empty_like(v)
+            ok.laplacian(x, v, self._list.nbr, self._list.cnt, f, re_lap, coef_lap, lap)
+            accel = accel + P.nu * lap[f]
+        v[f] += dt * accel
+        x[f] += dt * v[f]
+        x[self._moving] += dt * v[self._moving]
+        lap_time("rest")
+
+        # 2. collisions (at x*)
+        self._update_neighbours()
+        if P.collision:
+            lap_time("neighbours")
+            dv = np.empty_like(v)
+            ok.collision(x, v, self._list.nbr, self._list.cnt, f, P.collision_distance * P.l0,
+                         P.restitution, dv)
+            v[f] += dv[f]
+            x[f] += dt * dv[f]
+            lap_time("rest")
+            self._update_neighbours()
+        nbr, cnt = self._list.restrict(x, re_grad)
+        lap_time("neighbours")
+
+        # 3. number density (Eq 9) and free surface (Eqs 10-11)
+        m = self._members
+        asym = np.empty_like(x)
+        ok.density_and_asymmetry(x, nbr, cnt, m, re_grad, coef_grad, self._density, asym)
+        beta, interior = P.surface_thresholds
+        ratio = self._density[m] / self.grad.n0
+        asymmetric = np.linalg.norm(asym[m], axis=1) > P.alpha * self.grad.f0
+        self._surface[:] = False
+        self._surface[m] = (ratio < beta) | ((ratio <= interior) & asymmetric)
+        lap_time("density")
+
+        # 4. PPE (Eq 8) on the fluid and wall particles off the free surface
+        rows = m[~self._surface[m]]
+        row_of = np.full(len(x), -1, np.int64)
+        row_of[rows] = np.arange(len(rows))
+        div = np.empty(len(x))
+        ok.divergence(x, v, nbr, cnt, rows, re_grad, coef_grad, div)
+        source = ((1 - P.gamma) * rho / dt * div[rows]
+                  - P.gamma * rho / dt**2 * (self._density[rows] - self.grad.n0) / self.grad.n0)
+        A = ppe.assemble(x, self._list.nbr, self._list.cnt, rows, row_of, self._member, re_lap, coef_lap,
+                         rho * P.compressibility / dt**2)
+        lap_time("ppe_assembly")
+        self.ppe_system = (A, -source)
+        result = ppe.solve(A, -source, P.ppe_solver, P.ppe_tol, P.ppe_maxiter, x0=self._p[rows])
+        if not result.converged:
+            raise ppe.PPEConvergenceError(
+                f"step {self.n_steps + 1} (t = {self.time:.6g} s, dt = {dt:.3g} s): the PPE solve with "
+                f"ppe_solver = {P.ppe_solver!r} reached a relative residual of {result.residual:.3g} after "
+                f"{result.iterations} iterations, not ppe_tol = {P.ppe_tol:g}; use ppe_solver = 'amg', raise "
+                f"ppe_maxiter = {P.ppe_maxiter} or lower the Courant number {P.courant}")
+        lap_time("ppe_solve")
+        p = self._p
+        p[:] = 0.0
+        p[rows] = np.maximum(result.p, 0.0) if P.clamp_negative_pressure else result.p
+        ok.ghost_pressure(x, p, self._member, nbr, cnt, self._ghosts, re_grad, rho, g, p)
+
+        # 5. corrector (Eq 4)
+        grad = np.empty_like(x)
+        ok.gradient(x, p, nbr, cnt, f, re_grad, coef_grad, P.gradient == "pmin", grad)
+        v[f] -= dt / rho * grad[f]
+        x[f] -= dt**2 / rho * grad[f]
+        self.time += dt
+        self.n_steps += 1
+        self._steps_since_sort += 1
+        self._check(self.n_steps)
+        lap_time("rest")
+        return {"dt": dt, "ppe_iterations": result.iterations, "ppe_residual": result.residual,
+                "unknowns": len(rows), "surface": int(self._surface.sum()), "timings": timings}
+
+    def run(self, t_end: float, callback=None) -> None:
+        """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).
+
+        ``callback(solver, info)`` is called after every step.
+        """
+        while self.time < t_end * (1 - 1e-12):
+            info = self.step(min(self.stable_dt(), t_end - self.time))
+            if callback is not None:
+                callback(self, info)
+
+    def _check(self, step: int) -> None:
+        """Raise on a NaN or a particle outside the domain, naming the particle and the step."""
+        advice = (f"reduce the Courant number (params.courant = {self.params.courant}) or pass a "
+                  "smaller dt to step()")
+        finite = np.isfinite(self._x).all(axis=1) & np.isfinite(self._v).all(axis=1) & np.isfinite(self._p)
+        lo, hi = self.domain
+        inside = np.all((self._x >= lo) & (self._x <= hi), axis=1)
+        for good, what in ((finite, "has a NaN or infinite position, velocity or pressure"),
+                           (inside, f"left the domain [{lo.tolist()}, {hi.tolist()}] (pass a larger domain "
+                                    "if the flow really goes there)")):
+            if not good.all():
+                k = int(np.flatnonzero(~good)[0])
+                raise ValueError(
+                    f"step {step} (t = {self.time:.6g} s): {KIND_NAMES[int(self._kind[k])]} particle "
+                    f"{int(self._order[k])} at {self._x[k].tolist()} {what}; {advice}")

@@ -1,0 +1,81 @@
+"""Cell-linked-list neighbour search equals brute force, also for particles on cell faces."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from mpsfsi.fluid.neighbours import NeighbourList
+
+
+def brute_force(x, radius):
+    d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=-1)
+    np.fill_diagonal(d2, np.inf)
+    return [set(np.flatnonzero(row < radius * radius)) for row in d2]
+
+
+def listed(nl):
+    return [set(nl.nbr[i, :nl.cnt[i]]) for i in range(len(nl.cnt))]
+
+
+def on_faces(nl, dim, rng, count):
+    """Points whose coordinates lie exactly on cell faces (multiples of the cell size)."""
+    k = rng.integers(0, 4, size=(count, dim))
+    return nl.lo + k * nl.h
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("reach", [1, 2])
+def test_random_and_face_points_match_brute_force(dim, reach):
+    rng = np.random.default_rng(dim * 10 + reach)
+    lo, hi, radius = np.zeros(dim), np.full(dim, 1.0), 0.25
+    nl = NeighbourList(lo, hi, radius, reach=reach)
+    x = np.concatenate([rng.uniform(lo, hi, size=(300, dim)), on_faces(nl, dim, rng, 60),
+                        on_faces(nl, dim, rng, 20) + radius * np.eye(dim)[0]])   # pairs exactly at the radius
+    nl.build(x)
+    assert listed(nl) == brute_force(x, radius)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_lattice_spacing_equal_to_cell_size(dim):
+    """A lattice whose points all lie on cell faces, and whose radius equals a lattice distance."""
+    nl = NeighbourList(np.zeros(dim), np.full(dim, 1.0), 0.2)
+    counts = np.floor(1.0 / nl.h + 1e-9).astype(int) + 1
+    x = np.stack(np.meshgrid(*[np.arange(c) * h for c, h in zip(counts, nl.h)], indexing="ij"), -1).reshape(-1, dim)
+    nl.build(x)
+    assert listed(nl) == brute_force(x, 0.2)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dim=st.sampled_from([2, 3]), n=st.integers(1, 120),
+       radius=st.floats(0.05, 0.6), skin=st.floats(0.0, 0.1))
+def test_hypothesis_matches_brute_force(seed, dim, n, radius, skin):
+    rng = np.random.default_rng(seed)
+    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin)
+    x = np.concatenate([rng.uniform(0, 1, (n, dim)), on_faces(nl, dim, rng, 10)])
+    nl.build(x)
+    assert listed(nl) == brute_force(x, radius + skin)
+    sub, cnt = nl.restrict(x, radius)
+    assert [set(sub[i, :cnt[i]]) for i in range(len(x))] == brute_force(x, radius)
+
+
+def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 1, (400, 2))
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.3, skin=0.1)
+    nl.build(x)                       # the first capacity (8) overflows: it must grow
+    assert nl.nbr.shape[1] >= nl.cnt.max()
+    assert not nl.update(x + [0.049, 0.0])   # moved less than skin / 2: the lists still hold
+    assert nl.update(x + [0.051, 0.0])       # moved more: rebuilt
+    assert nl.builds == 2
+
+
+def test_particles_outside_the_grid_are_still_found():
+    x = np.array([[-0.5, 0.5], [-0.45, 0.5], [1.2, 1.3], [0.5, 0.5]])
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.1)
+    nl.build(x)
+    assert listed(nl) == brute_force(x, 0.1)
+
+
+def test_non_finite_position_raises():
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.1)
+    with pytest.raises(ValueError, match="particle 1 has a non-finite position"):
+        nl.build(np.array([[0.5, 0.5], [np.nan, 0.2]]))

@@ -1,0 +1,134 @@
+"""Kernel function (Eq 3), lattice constants (Eqs 7, 9, 11) and operators (Eqs 4-6) on lattices."""
+import numpy as np
+import pytest
+
+from mpsfsi.fluid import operator_kernels as ok
+from mpsfsi.fluid.neighbours import NeighbourList
+from mpsfsi.fluid.operators import lattice_constants, weight
+from mpsfsi.fluid.seeding import lattice
+
+
+def test_kernel_values():
+    re = 2.0
+    r = np.array([0.0, 0.5, 1.0, 1.999, 2.0, 3.0])
+    expected = [1 / 0.15 - 1, 2 / (0.425 + 0.3) - 1, 2 / (0.85 + 0.3) - 1, 2 / (0.85 * 1.999 + 0.3) - 1, 0, 0]
+    # closed-form values of Eq 3, one rounding each
+    np.testing.assert_allclose(weight(r, re), expected, rtol=1e-15, atol=0)
+    assert weight(np.array([re * (1 - 1e-12)]), re)[0] > 0     # continuous, positive just inside re
+
+
+@pytest.mark.parametrize("dim, re, n0, lam, count", [
+    (2, 2.1, 4.9159819104080285, 1.4156139101179424, 12),
+    (2, 4.01, 24.671676148578936, 4.082878671706491, 48),
+    (3, 2.1, 11.079345258264173, 1.737412708582962, 32),
+    (3, 4.01, 91.28493287541829, 5.585718142056837, 256),
+])
+def test_lattice_constants(dim, re, n0, lam, count):
+    c = lattice_constants(dim, re, 1.0)
+    # regression of sums over <= 256 lattice points (values checked once by hand for 2D re=2.1:
+    # 4 W(1) + 4 W(sqrt 2) + 4 W(2))
+    assert c.n0 == pytest.approx(n0, rel=1e-13)
+    assert c.lam == pytest.approx(lam, rel=1e-13)
+    assert c.neighbours == count
+    # lambda scales as l0^2, n0 is dimensionless
+    c2 = lattice_constants(dim, re * 0.01, 0.01)
+    assert c2.n0 == pytest.approx(n0, rel=1e-12) and c2.lam == pytest.approx(lam * 1e-4, rel=1e-12)
+
+
+def test_n0_by_hand_2d():
+    w = lambda r: 2.1 / (0.85 * r + 0.15 * 2.1) - 1
+    assert lattice_constants(2, 2.1, 1.0).n0 == pytest.approx(4 * w(1) + 4 * w(np.sqrt(2)) + 4 * w(2), rel=1e-14)
+
+
+def _setup(dim, re, jitter=0.0, seed=0):
+    """Lattice of spacing 1 with interior rows (a full neighbourhood of radius re)."""
+    k = 2 * int(np.ceil(re)) + 3
+    x = lattice(np.zeros(dim), np.full(dim, float(k)), 1.0)
+    x += jitter * np.random.default_rng(seed).uniform(-1, 1, x.shape)
+    nl = NeighbourList(x.min(0) - 1, x.max(0) + 1, re)
+    nl.build(x)
+    centre = np.full(dim, k / 2)
+    interior = np.flatnonzero(np.all(np.abs(x - centre) < k / 2 - re - 0.6, axis=1))
+    assert interior.size > 0
+    return x, nl, interior, k
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_laplacian_of_r2_is_2d(dim):
+    # Eq 6 with lambda from Eq 7: sum W (|x_j|^2 - |x_i|^2) = sum W r_ij^2 + 2 x_i . sum W r_ij;
+    # the first is lambda n0 by definition and the second vanishes by lattice symmetry, so the
+    # result is exactly 2D up to round-off
+    re = 4.01
+    x, nl, rows, _ = _setup(dim, re)
+    c = lattice_constants(dim, re, 1.0)
+    phi = np.sum((x - 0.3) ** 2, axis=1)[:, None]
+    out = np.zeros_like(phi)
+    ok.laplacian(x, phi, nl.nbr, nl.cnt, rows, re, 2 * dim / (c.lam * c.n0), out)
+    # round-off of ~260 terms of size ~ |x|^2 ~ 50
+    np.testing.assert_allclose(out[rows, 0], 2 * dim, rtol=1e-11)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_gradient_of_linear_field(dim):
+    re = 2.1
+    x, nl, rows, _ = _setup(dim, re)
+    c = lattice_constants(dim, re, 1.0)
+    a = np.array([1.5, -9810.0, 0.25])[:dim]
+    p = x @ a + 2000.0
+    for pmin in (False, True):
+        out = np.zeros_like(x)
+        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, dim / c.n0, pmin, out)
+        # on a full lattice sum W r r^T / r^2 = (n0 / D) I and sum W r / r^2 = 0 by symmetry, so
+        # both forms are exact; tolerance: round-off relative to |a| p / |a| ~ 1e4
+        np.testing.assert_allclose(out[rows], np.broadcast_to(a, (len(rows), dim)), atol=1e-9 * np.abs(a).max())
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_gradient_forms_on_a_perturbed_lattice(dim):
+    """The paper's form (p_j + p_i) responds to a constant offset c by 2 c D/n0 sum W r_ij / r^2;
+    the p_min form is invariant to it."""
+    re = 2.1
+    x, nl, rows, _ = _setup(dim, re, jitter=0.1)
+    coef = dim / lattice_constants(dim, re, 1.0).n0
+    p = x @ np.linspace(1.0, 2.0, dim)
+    ones = np.ones(len(x))
+    asym = np.zeros_like(x)
+    ok.gradient(x, 0.5 * ones, nl.nbr, nl.cnt, rows, re, coef, False, asym)   # = coef sum W r / r^2
+    for pmin in (False, True):
+        g0, g1 = np.zeros_like(x), np.zeros_like(x)
+        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, coef, pmin, g0)
+        ok.gradient(x, p + 100.0, nl.nbr, nl.cnt, rows, re, coef, pmin, g1)
+        shift = np.zeros_like(asym) if pmin else 2 * 100.0 * asym
+        # linear in p: the difference is exact up to round-off of terms ~ 100 * coef
+        np.testing.assert_allclose((g1 - g0)[rows], shift[rows], atol=1e-10)
+    assert np.abs(asym[rows]).max() > 1e-3      # the jitter makes the paper form's offset response nonzero
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_divergence_of_linear_field(dim):
+    re = 2.1
+    x, nl, rows, _ = _setup(dim, re)
+    c = lattice_constants(dim, re, 1.0)
+    B = np.arange(1.0, 1.0 + dim * dim).reshape(dim, dim)
+    u = x @ B.T
+    out = np.zeros(len(x))
+    ok.divergence(x, u, nl.nbr, nl.cnt, rows, re, dim / c.n0, out)
+    # Eq 5 of u = B x on a full lattice gives trace(B) exactly (same symmetry as the gradient)
+    np.testing.assert_allclose(out[rows], np.trace(B), rtol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_density_and_surface_vector(dim):
+    re = 2.1
+    x, nl, rows, k = _setup(dim, re)
+    c = lattice_constants(dim, re, 1.0)
+    n = np.zeros(len(x))
+    f = np.zeros_like(x)
+    everyone = np.arange(len(x))
+    ok.density_and_asymmetry(x, nl.nbr, nl.cnt, everyone, re, dim / c.n0, n, f)
+    np.testing.assert_allclose(n[rows], c.n0, rtol=1e-13)        # Eq 9 on the lattice is n0
+    np.testing.assert_allclose(f[rows], 0.0, atol=1e-13)         # symmetric neighbourhood: F = 0
+    top = np.flatnonzero((x[:, 1] == x[:, 1].max()) & np.isin(everyone, rows, invert=True))
+    inner_top = top[np.all(np.abs(np.delete(x[top], 1, axis=1) - k / 2) < k / 2 - re - 0.6, axis=1)]
+    assert inner_top.size > 0
+    np.testing.assert_allclose(np.linalg.norm(f[inner_top], axis=1), c.f0, rtol=1e-12)   # |F|0 definition

@@ -1,0 +1,76 @@
+"""PPE matrix (Eqs 6, 8): symmetric positive definite CSR; Krylov solves match a direct solve."""
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from mpsfsi.fluid import ppe
+from mpsfsi.fluid.neighbours import NeighbourList
+from mpsfsi.fluid.operators import lattice_constants
+from mpsfsi.fluid.particles import Particles
+from mpsfsi.fluid.seeding import box_tank, fluid_block
+from mpsfsi.fluid.solver import MPSParams, MPSSolver
+
+
+def system(dim, shift=1e-3, seed=0):
+    """A jittered water block whose top two rows are Dirichlet (free surface)."""
+    l0, re = 1.0, 4.01
+    hi = (12.0, 8.0) if dim == 2 else (7.0, 6.0, 5.0)
+    x = fluid_block(np.zeros(dim), hi, l0).x
+    x += 0.15 * np.random.default_rng(seed).uniform(-1, 1, x.shape)
+    nl = NeighbourList(x.min(0) - 1, x.max(0) + 1, re)
+    nl.build(x)
+    rows = np.flatnonzero(x[:, 1] < hi[1] - 2 * l0)
+    row_of = np.full(len(x), -1)
+    row_of[rows] = np.arange(len(rows))
+    c = lattice_constants(dim, re, l0)
+    A = ppe.assemble(x, nl.nbr, nl.cnt, rows, row_of, np.ones(len(x), bool), re, 2 * dim / (c.lam * c.n0), shift)
+    return A
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_matrix_is_symmetric_positive_definite(dim):
+    A = system(dim)
+    # W(r_ij) and W(r_ji) come from the same squared differences: symmetry is exact
+    assert abs(A - A.T).max() == 0.0
+    assert A.has_sorted_indices
+    assert np.linalg.eigvalsh(A.toarray()).min() > 0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("method", ppe.SOLVERS)
+def test_solution_matches_direct_solve(dim, method):
+    A = system(dim)
+    b = np.random.default_rng(1).standard_normal(A.shape[0])
+    exact = spla.spsolve(A.tocsc(), b)
+    res = ppe.solve(A, b, method, tol=1e-12, maxiter=2000)
+    assert res.converged and res.residual <= 2e-12
+    # relative residual 1e-12 times the condition number (~1e3 for this size) stays below 1e-8
+    np.testing.assert_allclose(res.p, exact, rtol=0, atol=1e-8 * np.abs(exact).max())
+
+
+def test_amg_needs_fewer_iterations_than_jacobi():
+    A = system(2, shift=0.0)
+    b = np.ones(A.shape[0])
+    assert ppe.solve(A, b, "amg", 1e-10).iterations < ppe.solve(A, b, "jacobi", 1e-10).iterations
+
+
+def test_zero_right_hand_side_and_non_convergence():
+    A = system(2)
+    res = ppe.solve(A, np.zeros(A.shape[0]), "amg")
+    assert res.converged and res.iterations == 0 and not res.p.any()
+    res = ppe.solve(A, np.ones(A.shape[0]), "jacobi", tol=1e-14, maxiter=1)
+    assert not res.converged and res.residual > 1e-14
+
+
+def test_unknown_method():
+    with pytest.raises(ValueError, match="method = 'lu'"):
+        ppe.solve(system(2), np.ones(3), "lu")
+
+
+def test_solver_raises_on_a_non_converged_solve():
+    l0 = 0.02
+    tank = ((0.0, 0.0), (0.2, 0.2))
+    parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (0.2, 0.1), l0, tank=tank))
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, ppe_solver="jacobi", ppe_maxiter=1, ppe_tol=1e-12))
+    with pytest.raises(ppe.PPEConvergenceError, match=r"step 1 .*relative residual .*ppe_maxiter = 1"):
+        solver.step()
