@@ -30,17 +30,22 @@ A 2D water column collapsing in a tank, and its surge front after 0.1 s::
 For a structure coupling, give the wetted particles the kinds MOVING and
 MOVING_GHOST and call ``solver.set_moving(x, v)`` before each step.
 """
-from .operators import LatticeConstants, lattice_constants, weight
-from .particles import FLUID, GHOST, MOVING, MOVING_GHOST, WALL, Particles
-from .ppe import PPEConvergenceError
-from .probes import pressure_at, surge_front, water_height
-from .seeding import box_tank, fluid_block, lattice
-from .solver import MPSParams, MPSSolver
+import importlib
 
-__all__ = [
-    "FLUID", "WALL", "GHOST", "MOVING", "MOVING_GHOST", "Particles",
-    "box_tank", "fluid_block", "lattice",
-    "weight", "lattice_constants", "LatticeConstants",
-    "MPSParams", "MPSSolver", "PPEConvergenceError",
-    "pressure_at", "surge_front", "water_height",
-]
+_EXPORTS = {
+    "LatticeConstants": "operators", "lattice_constants": "operators", "weight": "operators",
+    "FLUID": "particles", "GHOST": "particles", "MOVING": "particles", "MOVING_GHOST": "particles",
+    "WALL": "particles", "Particles": "particles",
+    "PPEConvergenceError": "ppe",
+    "pressure_at": "probes", "surge_front": "probes", "water_height": "probes",
+    "box_tank": "seeding", "fluid_block": "seeding", "lattice": "seeding",
+    "MPSParams": "params", "MPSSolver": "solver",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name):
+    """Import on first use, so that ``mpsfsi.fluid.params`` loads without Numba."""
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -20,7 +20,7 @@ import scipy.sparse.linalg as spla
 
 from . import ppe_kernels as pk
 
-SOLVERS = ("amg", "jacobi", "bicgstab")
+from .params import PPE_SOLVERS as SOLVERS
 
 
 class PPEConvergenceError(RuntimeError):

@@ -1,0 +1,127 @@
+"""Parameters of the MPS fluid, validated on construction (no Numba import: a scene
+can hold them without loading the solver)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+PPE_SOLVERS = ("amg", "jacobi", "bicgstab")
+
+
+def _fail(name: str, value, why: str):
+    raise ValueError(f"{name} = {value!r}: {why}")
+
+
+GRADIENTS = ("paper", "pmin")
+
+
+@dataclass(frozen=True)
+class MPSParams:
+    """Parameters of the MPS fluid (defaults from the paper, Table 1 and Section 2.1).
+
+    Parameters
+    ----------
+    l0 : float, m
+        Initial particle spacing.
+    dim : {2, 3}
+        Space dimension D.
+    rho : float, kg/m3
+    nu : float, m2/s
+        Kinematic viscosity.
+    re_grad, re_lap : float, in units of l0
+        Radii of the gradient, divergence and number density (Eqs 4, 5, 9, 11), and
+        of the Laplacian (Eq 6).
+    gamma : float in [0, 1]
+        Weight of the number-density term of the mixed PPE source (Eq 8).
+    surface_thresholds : (beta, interior)
+        n / n0 below beta: free surface (Eq 10); above interior: inside; between,
+        the asymmetry test of Eq 11 decides.
+    alpha : float
+        Surface if |F| > alpha |F|0 (Eq 11).
+    courant : float in (0, 1]
+        Courant number C of Eq 20.
+    dt_max : float, s
+        Upper bound of the adaptive time step.
+    ppe_solver : {'amg', 'jacobi', 'bicgstab'}
+    ppe_tol : float
+        Relative residual of the PPE solve.
+    ppe_maxiter : int
+    gradient : {'paper', 'pmin'}
+        Eq 4 as printed (p_j + p_i) or the p_j - p_min,i variant.
+    clamp_negative_pressure : bool
+        Set negative PPE pressures to zero before the gradient (Koshizuka's MPS code).
+    compressibility : float, 1/Pa
+        Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
+        the matrix is positive definite also without a free surface (water: 4.5e-10).
+    collision : bool
+        Apply the pairwise collision model.
+    collision_distance : float, in units of l0
+    restitution : float in [0, 1]
+    resort_interval : int
+        Steps between re-sorting the particle arrays by cell.
+    skin : float, in units of l0
+        Extra neighbour-list radius; lists are rebuilt once a particle moved skin / 2.
+    """
+
+    l0: float
+    dim: int = 3
+    rho: float = 1000.0
+    nu: float = 1e-6
+    re_grad: float = 2.1
+    re_lap: float = 4.01
+    gamma: float = 0.01
+    surface_thresholds: tuple[float, float] = (0.8, 0.97)
+    alpha: float = 0.9
+    courant: float = 0.2
+    dt_max: float = math.inf
+    ppe_solver: str = "amg"
+    ppe_tol: float = 1e-8
+    ppe_maxiter: int = 1000
+    gradient: str = "paper"
+    clamp_negative_pressure: bool = True
+    compressibility: float = 4.5e-10
+    collision: bool = True
+    collision_distance: float = 0.5
+    restitution: float = 0.2
+    resort_interval: int = 10
+    skin: float = 0.4
+
+    def __post_init__(self):
+        for name in ("l0", "rho", "re_grad", "re_lap", "alpha", "dt_max", "ppe_tol"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
+                _fail(name, value, "must be a number > 0")
+        if not math.isfinite(self.l0):
+            _fail("l0", self.l0, "must be finite")
+        if self.dim not in (2, 3):
+            _fail("dim", self.dim, "must be 2 or 3")
+        if not (self.nu >= 0 and math.isfinite(self.nu)):
+            _fail("nu", self.nu, "must be a finite number >= 0")
+        if self.re_grad <= 1 or self.re_lap <= 1:
+            _fail("re_grad" if self.re_grad <= 1 else "re_lap", min(self.re_grad, self.re_lap),
+                  "radii (in units of l0) must exceed 1 to reach the nearest neighbours")
+        if not 0 <= self.gamma <= 1:
+            _fail("gamma", self.gamma, "must lie in [0, 1] (the paper uses 0.01)")
+        beta, interior = self.surface_thresholds
+        if not 0 < beta <= interior <= 1:
+            _fail("surface_thresholds", self.surface_thresholds, "need 0 < beta <= interior <= 1")
+        if not 0 < self.courant <= 1:
+            _fail("courant", self.courant, "must lie in (0, 1]")
+        if self.ppe_solver not in PPE_SOLVERS:
+            _fail("ppe_solver", self.ppe_solver, f"must be one of {', '.join(PPE_SOLVERS)}")
+        if self.ppe_tol >= 1:
+            _fail("ppe_tol", self.ppe_tol, "a relative residual must be < 1")
+        if not (isinstance(self.ppe_maxiter, int) and self.ppe_maxiter >= 1):
+            _fail("ppe_maxiter", self.ppe_maxiter, "must be an integer >= 1")
+        if self.gradient not in GRADIENTS:
+            _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
+        if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
+            _fail("compressibility", self.compressibility, "must be a finite number >= 0")
+        if not 0 < self.collision_distance < 1:
+            _fail("collision_distance", self.collision_distance, "must lie in (0, 1) (units of l0)")
+        if not 0 <= self.restitution <= 1:
+            _fail("restitution", self.restitution, "must lie in [0, 1]")
+        if not (isinstance(self.resort_interval, int) and self.resort_interval >= 1):
+            _fail("resort_interval", self.resort_interval, "must be an integer >= 1")
+        if not (self.skin >= 0 and math.isfinite(self.skin)):
+            _fail("skin", self.skin, "must be a finite number >= 0 (units of l0)")
