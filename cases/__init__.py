@@ -3,6 +3,9 @@
 CASES = {
     "plate-static": "plate_static",
     "plate-vibration": "plate_vibration",
+    "hydrostatic-tank": "hydrostatic_tank",
+    "dambreak": "dambreak",
+    "hydrostatic-plate": "hydrostatic_plate",
 }
 """Case name (as on the command line) -> module in this package."""
 

@@ -43,7 +43,7 @@ def cmd_run(args) -> int:
             raise PermissionError(f"{out} is not writable")
     except OSError as err:
         raise ValueError(f"--out {str(out)!r}: cannot write there ({err}); choose another folder") from None
-    result = simulate(scene, progress=not args.no_progress)
+    result = simulate(scene, progress=not args.no_progress, out=out)
     metrics = module.metrics(result, params)
     write_summary(out, name, preset, params, result, metrics)
     write_probes(out, result)

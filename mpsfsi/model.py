@@ -1,7 +1,15 @@
-"""Turn a :class:`~mpsfsi.scene.Scene` into the sub-models it contains, and nothing more."""
+"""Turn a :class:`~mpsfsi.scene.Scene` into the sub-models it contains, and nothing more.
+
+A structure-only scene builds finite element models and never imports the fluid
+solver; a fluid-only scene builds particles and the MPS solver; an interface
+(:class:`~mpsfsi.coupling.interface.Interface`) exists only for a body with wetted
+facets beside a fluid.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from mpsfsi.scene import Scene
 
@@ -15,23 +23,84 @@ class Model:
     scene : Scene
     structures : dict of str to ElasticStructure
         One finite element model per elastic body, by name.
+    fluid : MPSSolver or None
+    interfaces : dict of str to Interface
+        Per wetted body beside the fluid.
+    moving_slices : dict of str to slice
+        Where each interface's particles sit among the fluid's moving particles.
     """
 
     scene: Scene
     structures: dict = field(default_factory=dict)
+    fluid: object = None
+    interfaces: dict = field(default_factory=dict)
+    moving_slices: dict = field(default_factory=dict)
 
     @property
     def sizes(self) -> dict:
-        """DOFs, elements and nodes summed over the bodies."""
+        """DOFs, elements and nodes summed over the bodies; particles by kind."""
         out = {"dofs": 0, "elements": 0, "nodes": 0}
         for s in self.structures.values():
             for k in out:
                 out[k] += s.sizes[k]
+        if self.fluid is not None:
+            from mpsfsi.fluid import FLUID
+
+            kinds = self.fluid.particles.kind
+            out["particles"] = int(len(kinds))
+            out["fluid_particles"] = int(np.count_nonzero(kinds == FLUID))
+            out["interface_particles"] = int(sum(len(i.X) for i in self.interfaces.values()))
         return out
 
 
 def build(scene: Scene) -> Model:
-    """Build the models of ``scene``: an :class:`ElasticStructure` per elastic body."""
-    from mpsfsi.structure.body import ElasticStructure  # imported only when a body exists
+    """Build the models of ``scene``."""
+    model = Model(scene)
+    if scene.bodies:
+        from mpsfsi.structure.body import ElasticStructure  # only when a body exists
 
-    return Model(scene, {b.name: ElasticStructure(b, scene.gravity) for b in scene.bodies})
+        model.structures = {b.name: ElasticStructure(b, scene.gravity) for b in scene.bodies}
+    if scene.fluid is not None:
+        _build_fluid(model)
+    return model
+
+
+def _build_fluid(model: Model) -> None:
+    from scipy.spatial import cKDTree
+
+    from mpsfsi.coupling.interface import Interface
+    from mpsfsi.fluid import MOVING, MOVING_GHOST, MPSSolver, Particles, box_tank, fluid_block
+
+    scene, fl = model.scene, model.scene.fluid
+    P, dim = fl.params, fl.dim
+    tank = box_tank(fl.tank.lo, fl.tank.hi, P.l0, open_top=fl.tank.open_top)
+    blocks = [fluid_block(b.lo, b.hi, P.l0, tank=(fl.tank.lo, fl.tank.hi)) for b in fl.blocks]
+    moving = []
+    wetted = [b for b in scene.bodies if b.wetted]
+    if wetted and dim != 3:
+        raise ValueError(f"fluid.params.dim = {dim}: coupling a 2D fluid to an elastic body is not "
+                         "available yet; use dim = 3")
+    start = 0
+    for body in wetted:
+        itf = Interface(model.structures[body.name], body.wetted, P.l0, origin=np.asarray(fl.tank.lo),
+                        transfer=scene.coupling.transfer, re_grad=P.re_grad)
+        model.interfaces[body.name] = itf
+        model.moving_slices[body.name] = slice(start, start + len(itf.X))
+        start += len(itf.X)
+        kinds = np.where(itf.layer == 0, MOVING, MOVING_GHOST).astype(np.int8)
+        moving.append(Particles(itf.positions(), kinds))
+    # rigid walls give way where a body stands: drop tank particles inside a body or on an interface particle
+    keep = np.ones(tank.n, dtype=bool)
+    for body in scene.bodies:
+        s = model.structures[body.name]
+        lo, hi = s.mesh.p.min(axis=1)[:dim], s.mesh.p.max(axis=1)[:dim]
+        keep &= ~np.all((tank.x > lo - 1e-9) & (tank.x < hi + 1e-9), axis=1)
+    if moving:
+        xs = np.concatenate([m.x for m in moving])
+        keep &= cKDTree(xs).query(tank.x, distance_upper_bound=0.25 * P.l0)[0] == np.inf
+    tank = Particles(tank.x[keep], tank.kind[keep])
+    particles = Particles.concatenate(tank, *blocks, *moving)
+    lo = np.minimum(np.asarray(fl.tank.lo) - 4 * P.l0, particles.x.min(axis=0) - P.l0)
+    hi = np.asarray(fl.tank.hi) + 4 * P.l0
+    hi[1] += max(fl.tank.hi[1] - fl.tank.lo[1], 0.0)  # room above an open top for splashes
+    model.fluid = MPSSolver(particles, P, gravity=scene.gravity[:dim], domain=(lo, hi))

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Literal
 
+from mpsfsi.fluid.params import MPSParams
+
 ELEMENTS = ("Hex1", "HexS2", "Hex2")
 SUPPORT_MODELS = ("lateral-faces", "bottom-edges")
 BOX_GEOMETRIES = ("plate", "gate")
@@ -221,37 +223,162 @@ class PointProbe:
 
 
 @dataclass(frozen=True)
+class FluidBlock:
+    """A box of water at rest, ``lo`` to ``hi`` (m; 2 or 3 coordinates as the fluid's dim)."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Tank:
+    """Rigid box tank: inner box ``lo`` to ``hi`` (m), walls of one wall and two ghost layers.
+
+    Where an elastic body with wetted facets stands in the tank's walls, the body's
+    interface particles replace the rigid wall there.
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    open_top: bool = True
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """The MPS fluid of a scene: water blocks in a tank.
+
+    Parameters
+    ----------
+    params : MPSParams
+        Spacing l0, dimension, rho, nu and the numerical parameters (Eqs 3-11, 20).
+    blocks : tuple of FluidBlock
+    tank : Tank
+    """
+
+    params: MPSParams
+    blocks: tuple[FluidBlock, ...]
+    tank: Tank
+
+    def __post_init__(self):
+        dim, l0 = self.params.dim, self.params.l0
+        t_lo, t_hi = self.tank.lo, self.tank.hi
+        for name, box in [("tank", self.tank)] + [(f"blocks[{i}]", b) for i, b in enumerate(self.blocks)]:
+            _vector(f"fluid.{name}.lo", box.lo, dim)
+            _vector(f"fluid.{name}.hi", box.hi, dim)
+            size = [h - lo for lo, h in zip(box.lo, box.hi)]
+            if min(size) <= 0:
+                _fail(f"fluid.{name}.hi", box.hi, f"must exceed lo = {box.lo} along every axis")
+            if min(size) < l0 * (1 - 1e-9):
+                _fail("fluid.params.l0", l0, f"is larger than {name} ({min(size):g} m); use l0 <= {min(size):g}")
+        if not self.blocks:
+            _fail("fluid.blocks", self.blocks, "a fluid needs at least one block of water")
+        for i, b in enumerate(self.blocks):
+            if any(lo < tl - 1e-9 * l0 or hi > th + 1e-9 * l0 for lo, hi, tl, th in zip(b.lo, b.hi, t_lo, t_hi)):
+                _fail(f"fluid.blocks[{i}]", (b.lo, b.hi),
+                      f"is not inside the tank's inner box {t_lo} to {t_hi}; move it or enlarge the tank")
+
+    @property
+    def dim(self) -> int:
+        return self.params.dim
+
+
+@dataclass(frozen=True)
+class PressureProbe:
+    """Fluid pressure at a point: column ``NAME_p`` (Pa)."""
+
+    name: str
+    point: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FrontProbe:
+    """Surge front, the furthest fluid along the floor at ``y_floor``: column ``NAME_x`` (m)."""
+
+    name: str
+    y_floor: float = 0.0
+
+
+@dataclass(frozen=True)
+class HeightProbe:
+    """Water height above ``y_floor`` at a gauge (x in 2D, (x, z) in 3D): column ``NAME_h`` (m)."""
+
+    name: str
+    gauge: tuple[float, ...]
+    y_floor: float = 0.0
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """Conventional serial staggered coupling (Fig 3) of the fluid and wetted bodies.
+
+    Parameters
+    ----------
+    k : int
+        Sub-cycling ratio: dt_s = k dt_f (``mode='fluid-substeps'``) or
+        dt_f = k dt_s (``mode='structure-substeps'``).
+    mode : {'fluid-substeps', 'structure-substeps'}
+    transfer : {'shape', 'kernel'}
+        Interface transfer (see :mod:`mpsfsi.coupling.interface`).
+    """
+
+    k: int = 1
+    mode: str = "fluid-substeps"
+    transfer: str = "shape"
+
+    def __post_init__(self):
+        if not isinstance(self.k, int) or self.k < 1:
+            _fail("coupling.k", self.k, "must be an integer >= 1")
+        _one_of("coupling.mode", self.mode, ("fluid-substeps", "structure-substeps"))
+        _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
+
+
+Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe
+
+
+@dataclass(frozen=True)
 class Scene:
     """Everything a simulation contains.
 
     Parameters
     ----------
     bodies : tuple of ElasticBody
-    probes : tuple of PointProbe
+    fluid : Fluid or None
+    probes : tuple of PointProbe, PressureProbe, FrontProbe, HeightProbe
+    coupling : Coupling
+        How wetted bodies and the fluid exchange data (used only when both exist).
     analysis : {'static', 'dynamic'}
-        'static' solves K u = f once; 'dynamic' integrates with Newmark.
+        'static' solves K u = f once (structure only); 'dynamic' integrates in time.
     dt : float, s
-        Time step (dynamic).
+        Time step: the structure's Newmark step; with a fluid, the fluid step
+        (fixed when coupled, else the upper bound of the adaptive CFL step).
     t_end : float, s
         Physical time to simulate (dynamic).
     output_interval : float, s
         Probe sampling interval; 0 records every step.
+    frame_interval : float, s
+        Interval of the VTU frames (when a run writes them); 0 writes the first
+        and the final state only.
     gravity : (gx, gy, gz), m/s2
     """
 
     bodies: tuple[ElasticBody, ...] = ()
-    probes: tuple[PointProbe, ...] = ()
+    fluid: Fluid | None = None
+    probes: tuple[Probe, ...] = ()
+    coupling: Coupling = Coupling()
     analysis: Literal["static", "dynamic"] = "dynamic"
     dt: float = 1e-4
     t_end: float = 0.0
     output_interval: float = 0.0
+    frame_interval: float = 0.0
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
 
     def __post_init__(self):
         _one_of("scene.analysis", self.analysis, ("static", "dynamic"))
         _vector("scene.gravity", self.gravity)
-        if not self.bodies:
+        if not self.bodies and self.fluid is None:
             _fail("scene.bodies", self.bodies, "the scene contains nothing to simulate")
+        if self.fluid is not None and self.analysis == "static":
+            _fail("scene.analysis", self.analysis, "a scene with a fluid must be 'dynamic'")
         names = [b.name for b in self.bodies]
         if len(set(names)) != len(names):
             _fail("scene.bodies", names, "body names must be unique")
@@ -260,10 +387,27 @@ class Scene:
             _positive("scene.t_end", self.t_end)
             if self.dt > self.t_end:
                 _fail("scene.dt", self.dt, f"is longer than t_end = {self.t_end}")
-        if self.output_interval < 0:
-            _fail("scene.output_interval", self.output_interval, "must be >= 0")
+        for name in ("output_interval", "frame_interval"):
+            if getattr(self, name) < 0:
+                _fail(f"scene.{name}", getattr(self, name), "must be >= 0")
         for p in self.probes:
-            _one_of(f"probe {p.name}.body", p.body, names)
+            if isinstance(p, PointProbe):
+                _one_of(f"probe {p.name}.body", p.body, names)
+            elif self.fluid is None:
+                _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")
+            elif isinstance(p, PressureProbe):
+                _vector(f"probe {p.name}.point", p.point, self.fluid.dim)
+        if self.fluid is not None and self.fluid.dim == 3:
+            for b in self.bodies:
+                if isinstance(b.mesh, BoxMesh):
+                    self._check_body_clear_of_water(b)
+
+    def _check_body_clear_of_water(self, body: ElasticBody) -> None:
+        lo = body.mesh.origin
+        hi = tuple(o + s for o, s in zip(body.mesh.origin, body.mesh.size))
+        for i, blk in enumerate(self.fluid.blocks):
+            if all(min(h, bh) - max(low, bl) > 1e-12 for low, h, bl, bh in zip(lo, hi, blk.lo, blk.hi)):
+                _fail(f"fluid.blocks[{i}]", (blk.lo, blk.hi), f"overlaps body {body.name!r} ({lo} to {hi})")
 
     def body(self, name: str) -> ElasticBody:
         """The body called ``name``."""
@@ -278,7 +422,7 @@ class Scene:
 def _convert(tp, value, where: str):
     """Build a value of type hint ``tp`` from TOML data, naming ``where`` on error."""
     origin = typing.get_origin(tp)
-    if origin in (types.UnionType, typing.Union):
+    if origin in (types.UnionType, typing.Union) or isinstance(tp, types.UnionType):
         options = [a for a in typing.get_args(tp) if a is not type(None)]
         if value is None:
             return None
@@ -286,7 +430,8 @@ def _convert(tp, value, where: str):
             return _convert(options[0], value, where)
         if isinstance(value, dict):  # a table picks the dataclass whose fields it names
             for opt in options:
-                if dataclasses.is_dataclass(opt) and set(value) <= {f.name for f in dataclasses.fields(opt)}:
+                if dataclasses.is_dataclass(opt) and set(value) <= {f.name for f in dataclasses.fields(opt)} \
+                        and _required(opt) <= set(value):
                     return _convert(opt, value, where)
             _fail(where, value, f"matches none of {', '.join(o.__name__ for o in options)}")
         return value
@@ -314,6 +459,11 @@ def _convert(tp, value, where: str):
     return value
 
 
+def _required(cls) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+
+
 def _from_dict(cls, data: dict, where: str):
     hints = typing.get_type_hints(cls)
     known = [f.name for f in dataclasses.fields(cls) if f.name != "initial_velocity"]
@@ -322,9 +472,7 @@ def _from_dict(cls, data: dict, where: str):
             near = difflib.get_close_matches(key, known, n=1)
             hint = f"; did you mean {near[0]!r}?" if near else f"; known keys: {', '.join(known)}"
             raise ValueError(f"{where}: unknown key {key!r}{hint}")
-    required = [f.name for f in dataclasses.fields(cls)
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
-    for key in required:
+    for key in sorted(_required(cls)):
         if key not in data:
             raise ValueError(f"{where}: missing required key {key!r}")
     kwargs = {k: _convert(hints[k], v, f"{where}.{k}") for k, v in data.items()}

@@ -13,6 +13,7 @@ def _fail(name: str, value, why: str):
 
 
 GRADIENTS = ("paper", "pmin")
+WALL_PRESSURES = ("mirror", "ppe")
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,15 @@ class MPSParams:
     ppe_tol : float
         Relative residual of the PPE solve.
     ppe_maxiter : int
+    wall_pressure : {'mirror', 'ppe'}
+        'mirror': wall particles, like ghosts, are hydrostatic Neumann mirrors of each
+        fluid row of the PPE (p_j = p_i + rho g.(r_j - r_i), so dp/dn = rho g.n at the
+        wall) and get their pressure by interpolation afterwards; 'ppe': wall
+        particles are PPE unknowns (Section 2.1.6; their Laplacian stencil of radius
+        4.01 l0 is cut off beyond the two ghost layers, which biases the pressure).
+    amg_reuse : int
+        Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
+        rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).
     gradient : {'paper', 'pmin'}
         Eq 4 as printed (p_j + p_i) or the p_j - p_min,i variant.
     clamp_negative_pressure : bool
@@ -77,6 +87,8 @@ class MPSParams:
     ppe_solver: str = "amg"
     ppe_tol: float = 1e-8
     ppe_maxiter: int = 1000
+    wall_pressure: str = "mirror"
+    amg_reuse: int = 20
     gradient: str = "paper"
     clamp_negative_pressure: bool = True
     compressibility: float = 4.5e-10
@@ -113,6 +125,10 @@ class MPSParams:
             _fail("ppe_tol", self.ppe_tol, "a relative residual must be < 1")
         if not (isinstance(self.ppe_maxiter, int) and self.ppe_maxiter >= 1):
             _fail("ppe_maxiter", self.ppe_maxiter, "must be an integer >= 1")
+        if not (isinstance(self.amg_reuse, int) and self.amg_reuse >= 1):
+            _fail("amg_reuse", self.amg_reuse, "must be an integer >= 1")
+        if self.wall_pressure not in WALL_PRESSURES:
+            _fail("wall_pressure", self.wall_pressure, f"must be one of {', '.join(WALL_PRESSURES)}")
         if self.gradient not in GRADIENTS:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):

@@ -1,11 +1,15 @@
 """Pressure Poisson equation (Eq 8): symmetric CSR assembly and Krylov solves.
 
-The unknowns are the fluid and wall particles off the free surface; the matrix is
-the negated MPS Laplacian (Eq 6) plus a small diagonal shift (see
-``ppe_kernels``), symmetric positive definite. Solvers:
+The matrix has one row per PPE member (fluid and wall particles): the negated MPS
+Laplacian (Eq 6) plus a small diagonal shift for the members off the free surface,
+an identity-like row (p = 0) for those on it (see ``ppe_kernels``); it is symmetric
+positive definite. Ghost particles enter as hydrostatic Neumann mirrors through the
+right-hand side. Solvers:
 
 - ``'amg'``: conjugate gradients preconditioned by one V-cycle of PyAMG smoothed
-  aggregation, the hierarchy built for every matrix;
+  aggregation; :class:`PPESolver` reuses the hierarchy over several steps (the
+  matrix changes little from step to step), rebuilding it every ``amg_reuse``
+  steps, when the iterations grow, or when the member set changes;
 - ``'jacobi'``: conjugate gradients preconditioned by the diagonal;
 - ``'bicgstab'``: SciPy BiCGSTAB preconditioned by the diagonal.
 """
@@ -27,7 +31,8 @@ class PPEConvergenceError(RuntimeError):
     """The pressure solve did not reach its tolerance."""
 
 
-def assemble(x, nbr, cnt, rows, row_of, member, re: float, coef: float, shift: float) -> sp.csr_matrix:
+def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: float,
+             diag_surface: float) -> sp.csr_matrix:
     """PPE matrix as CSR (two Numba passes: count, then fill).
 
     Parameters
@@ -35,38 +40,46 @@ def assemble(x, nbr, cnt, rows, row_of, member, re: float, coef: float, shift: f
     x : ndarray, shape (n, D), m
     nbr, cnt : neighbour lists (int32) of a radius >= re
     rows : ndarray, shape (m,), int64
-        Particle of each unknown.
+        Particle of each row (the PPE members).
     row_of : ndarray, shape (n,), int64
-        Unknown of each particle, -1 for the others.
-    member : ndarray, shape (n,), bool
-        Fluid and wall particles (unknown or on the free surface).
+        Row of each particle, -1 for the others (ghosts).
+    surface : ndarray, shape (n,), bool
+        Free-surface flags; a surface row is ``diag_surface`` on the diagonal only.
     re : float, m
         Laplacian radius.
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
     shift : float, 1/m2
-        Diagonal shift.
+        Diagonal shift of the rows off the surface.
+    diag_surface : float, 1/m2
 
     Returns
     -------
     A : scipy.sparse.csr_matrix, shape (m, m), 1/m2
-        Symmetric positive definite, column indices sorted.
+        Symmetric positive definite.
     """
     m = len(rows)
     counts = np.empty(m, np.int64)
-    pk.count_entries(x, nbr, cnt, rows, row_of, re, counts)
+    pk.count_entries(x, nbr, cnt, rows, row_of, surface, re, counts)
     indptr = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
     indices = np.empty(indptr[-1], np.int32)
     data = np.empty(indptr[-1])
-    if pk.fill_matrix(x, nbr, cnt, rows, row_of, member, re, coef, shift, indptr, indices, data):
+    if pk.fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surface, indptr, indices, data):
         k = int(np.flatnonzero(~np.isfinite(data[indptr[:-1]]))[0])
         raise ValueError(f"PPE matrix row {k} (particle {rows[k]}) is not finite: a particle position "
                          "is NaN or two particles coincide")
-    A = sp.csr_matrix((data, indices, indptr), shape=(m, m))
-    A.has_sorted_indices = False
-    A.sort_indices()
-    return A
+    return sp.csr_matrix((data, indices, indptr), shape=(m, m))
+
+
+def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, rho: float, g) -> np.ndarray:
+    """Right-hand side of the ghost (Neumann) mirrors, Pa/m2, shape (m,); see ``ppe_kernels.ghost_source``.
+
+    Parameters as in :func:`assemble`, plus ``rho`` (kg/m3) and ``g`` (shape (D,), m/s2).
+    """
+    out = np.empty(len(rows))
+    pk.ghost_source(x, nbr, cnt, rows, row_of, surface, re, coef, rho, np.asarray(g, np.float64), out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -81,55 +94,137 @@ class PPEResult:
         Final relative residual |b - A p| / |b| (0 when b = 0).
     converged : bool
         Whether the Krylov method converged and ``residual <= 2 tol``.
+    rebuilt : bool
+        Whether the AMG hierarchy was (re)built for this solve.
     """
 
     p: np.ndarray
     iterations: int
     residual: float
     converged: bool
+    rebuilt: bool = False
 
 
-def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-8,
-          maxiter: int = 1000, x0: np.ndarray | None = None) -> PPEResult:
-    """Solve A p = b with a preconditioned Krylov method.
+def _amg(A):
+    # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
+    # estimate, so that runs are reproducible
+    smooth = ("jacobi", {"weighting": "local"})
+    return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", smooth=smooth).aspreconditioner(cycle="V")
+
+
+class PPESolver:
+    """Preconditioned Krylov solves of a sequence of PPEs, reusing the AMG hierarchy.
 
     Parameters
     ----------
-    A : csr_matrix, shape (m, m)
-        Symmetric positive definite (from :func:`assemble`).
-    b : ndarray, shape (m,)
     method : {'amg', 'jacobi', 'bicgstab'}
     tol : float
         Relative residual to reach.
     maxiter : int
-    x0 : ndarray, shape (m,), optional
-        Initial guess (e.g. the previous pressure).
+    amg_reuse : int
+        Most solves one AMG hierarchy serves.
 
-    Returns
-    -------
-    PPEResult
-        The caller decides what a non-converged result means.
+    Notes
+    -----
+    The hierarchy is rebuilt when ``amg_reuse`` solves used it, when a solve took
+    more than ``GROWTH`` times the iterations of the first solve with it (plus 2),
+    or when the rows are no longer the same set of particle ids. Between rebuilds
+    the rows may be permuted (the solver re-sorts its particles): the old hierarchy
+    is applied through the permutation. A hierarchy of a nearby matrix is still a
+    symmetric positive definite preconditioner, so CG stays correct; only its
+    iteration count grows.
     """
-    if method not in SOLVERS:
-        raise ValueError(f"method = {method!r}: must be one of {', '.join(SOLVERS)}")
-    bnorm = np.linalg.norm(b)
-    if len(b) == 0 or bnorm == 0.0:
-        return PPEResult(np.zeros(len(b)), 0, 0.0, True)
-    if method == "amg":
-        # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
-        # estimate, so that runs are reproducible
-        smooth = ("jacobi", {"weighting": "local"})
-        M = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", smooth=smooth).aspreconditioner(cycle="V")
-    else:
-        M = sp.diags(1.0 / A.diagonal())
-    krylov = spla.bicgstab if method == "bicgstab" else spla.cg
-    iterations = 0
 
-    def count(_):
-        nonlocal iterations
-        iterations += 1
+    GROWTH = 1.5
+    """Iteration growth (relative to the first solve with a hierarchy) that triggers a rebuild."""
 
-    p, info = krylov(A, b, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=M, callback=count)
-    residual = float(np.linalg.norm(b - A @ p) / bnorm)
-    # the true residual may exceed the recursive one the Krylov method stopped on by rounding
-    return PPEResult(p, iterations, residual, info == 0 and residual <= 2 * tol)
+    def __init__(self, method: str = "amg", tol: float = 1e-8, maxiter: int = 1000, amg_reuse: int = 1):
+        if method not in SOLVERS:
+            raise ValueError(f"method = {method!r}: must be one of {', '.join(SOLVERS)}")
+        self.method, self.tol, self.maxiter, self.amg_reuse = method, tol, maxiter, amg_reuse
+        self.builds = 0
+        self._M = None
+        self._slot = None          # particle id -> row of the hierarchy
+        self._uses = 0
+        self._first_iterations = 0
+        self._last_iterations = 0
+        self._size = 0
+
+    def _preconditioner(self, A, ids, force: bool):
+        """The AMG preconditioner for A with rows ``ids``; whether it was rebuilt."""
+        perm = None
+        if self._M is not None and not force and self._uses < self.amg_reuse:
+            if len(ids) == self._size and ids.max(initial=-1) < len(self._slot):
+                perm = self._slot[ids]
+                if perm.min(initial=0) < 0:
+                    perm = None
+        if perm is None:
+            self._M = _amg(A)
+            self._size = len(ids)
+            self._slot = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
+            self._slot[ids] = np.arange(len(ids))
+            self._uses = 0
+            self.builds += 1
+            return self._M, True
+        if np.array_equal(perm, np.arange(len(perm))):
+            return self._M, False
+        M = self._M
+        buf = np.empty(len(perm))
+
+        def apply(r):
+            buf[perm] = np.ravel(r)
+            return M.matvec(buf)[perm]
+
+        return spla.LinearOperator(A.shape, matvec=apply, dtype=np.float64), False
+
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None,
+              ids: np.ndarray | None = None) -> PPEResult:
+        """Solve A p = b.
+
+        Parameters
+        ----------
+        A : csr_matrix, shape (m, m)
+            Symmetric positive definite (from :func:`assemble`).
+        b : ndarray, shape (m,)
+        x0 : ndarray, shape (m,), optional
+            Initial guess (e.g. the previous pressure).
+        ids : ndarray, shape (m,), int, optional
+            A stable id of the particle of each row (to reuse a hierarchy after the
+            rows were permuted); default 0..m-1.
+
+        Returns
+        -------
+        PPEResult
+            The caller decides what a non-converged result means.
+        """
+        bnorm = np.linalg.norm(b)
+        if len(b) == 0 or bnorm == 0.0:
+            return PPEResult(np.zeros(len(b)), 0, 0.0, True)
+        ids = np.arange(len(b)) if ids is None else np.asarray(ids)
+        rebuilt = False
+        if self.method == "amg":
+            force = self._uses > 0 and self._last_iterations > self.GROWTH * self._first_iterations + 2
+            M, rebuilt = self._preconditioner(A, ids, force)
+        else:
+            M = sp.diags(1.0 / A.diagonal())
+        krylov = spla.bicgstab if self.method == "bicgstab" else spla.cg
+        iterations = 0
+
+        def count(_):
+            nonlocal iterations
+            iterations += 1
+
+        p, info = krylov(A, b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M, callback=count)
+        residual = float(np.linalg.norm(b - A @ p) / bnorm)
+        if rebuilt:
+            self._first_iterations = iterations
+        self._last_iterations = iterations
+        self._uses += 1
+        # the true residual may exceed the recursive one the Krylov method stopped on by rounding
+        return PPEResult(p, iterations, residual, info == 0 and residual <= 2 * self.tol, rebuilt)
+
+
+def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-8,
+          maxiter: int = 1000, x0: np.ndarray | None = None) -> PPEResult:
+    """Solve one system A p = b (a fresh :class:`PPESolver`; see :meth:`PPESolver.solve`)."""
+    return PPESolver(method, tol, maxiter).solve(A, b, x0)

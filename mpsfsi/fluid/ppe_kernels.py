@@ -1,14 +1,23 @@
-"""Assembly of the PPE matrix (Eqs 6 and 8) as CSR, in two passes (count, then fill).
+"""Assembly of the PPE (Eqs 6 and 8) as CSR, in two passes (count, then fill), and the
+wall (ghost) part of its right-hand side.
 
-Row k belongs to particle ``rows[k]``, an unknown of the PPE (a fluid or wall
-particle off the free surface). Its equation is the negated Laplacian of Eq 6,
+Row k belongs to particle ``rows[k]``, a PPE member (a fluid, wall or moving-wall
+particle). The matrix has one row per member at every step, so that its size and
+pattern change slowly and a preconditioner can be reused across steps. A member off
+the free surface has the negated Laplacian of Eq 6,
 
-    a_kk = shift + sum_j c W(r_ij),  a_kl = -c W(r_ij) for j = rows[l],
+    a_kk = shift + sum_j c W(r_ij),  a_kl = -c W(r_ij) for j = rows[l] off the surface,
 
-over the neighbours j that are PPE members (ghost particles take no part), with
-c = 2 D / (lambda n0). Free-surface neighbours (p = 0, Dirichlet) add to the
-diagonal only, so the matrix is symmetric; the diagonal ``shift`` (artificial
-compressibility) makes it positive definite even for a region without free surface.
+over its member neighbours j, with c = 2 D / (lambda n0). Free-surface neighbours
+(p = 0, Dirichlet) add to the diagonal only. A free-surface member has the row
+``a_kk = diag_surface`` and nothing else (its right-hand side is 0, so p = 0).
+The matrix is symmetric; the diagonal ``shift`` (artificial compressibility) makes
+it positive definite even for a region without free surface.
+
+Ghost neighbours j (not members) enter Eq 6 as Neumann mirrors with the hydrostatic
+pressure p_j = p_i + rho g.(r_j - r_i): their terms c W (p_j - p_i) do not depend on
+the unknowns and go to the right-hand side (:func:`ghost_source`), so that near-wall
+particles see a full stencil and the matrix stays symmetric.
 """
 import numpy as np
 
@@ -20,7 +29,7 @@ NOT_FINITE = 1
 
 
 @njit
-def count_entries(x, nbr, cnt, rows, row_of, re, counts):
+def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
     """Entries per matrix row (the diagonal plus one per unknown neighbour within re).
 
     Parameters
@@ -28,9 +37,11 @@ def count_entries(x, nbr, cnt, rows, row_of, re, counts):
     x : ndarray, shape (n, D), m
     nbr, cnt : neighbour lists (int32)
     rows : ndarray, shape (m,), int64
-        Particle of each row.
+        Particle of each row (the PPE members).
     row_of : ndarray, shape (n,), int64
-        Row of each particle, -1 if not an unknown.
+        Row of each particle, -1 for non-members.
+    surface : ndarray, shape (n,), bool
+        Free-surface flags (Eqs 10-11).
     re : float, m
         Laplacian radius.
     counts : ndarray, shape (m,), int64, out
@@ -39,35 +50,37 @@ def count_entries(x, nbr, cnt, rows, row_of, re, counts):
     for k in prange(len(rows)):
         i = rows[k]
         c = 1
-        for s in range(cnt[i]):
-            j = nbr[i, s]
-            if row_of[j] < 0:
-                continue
-            r2 = 0.0
-            for d in range(dim):
-                r2 += (x[j, d] - x[i, d]) ** 2
-            if weight(np.sqrt(r2), re) > 0.0:   # the same test as in fill_matrix
-                c += 1
+        if not surface[i]:
+            for s in range(cnt[i]):
+                j = nbr[i, s]
+                if row_of[j] < 0 or surface[j]:
+                    continue
+                r2 = 0.0
+                for d in range(dim):
+                    r2 += (x[j, d] - x[i, d]) ** 2
+                if weight(np.sqrt(r2), re) > 0.0:   # the same test as in fill_matrix
+                    c += 1
         counts[k] = c
 
 
 @njit
-def fill_matrix(x, nbr, cnt, rows, row_of, member, re, coef, shift, indptr, indices, data):
+def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surface, indptr, indices, data):
     """Fill the CSR arrays whose row pointers ``indptr`` come from :func:`count_entries`.
 
     Parameters
     ----------
-    x, nbr, cnt, rows, row_of, re
+    x, nbr, cnt, rows, row_of, surface, re
         See :func:`count_entries`.
-    member : ndarray, shape (n,), bool
-        PPE members (fluid and wall particles, on the free surface or not).
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
     shift : float, 1/m2
-        Added to every diagonal entry.
+        Added to the diagonal of every row off the free surface.
+    diag_surface : float, 1/m2
+        Diagonal of a free-surface row.
     indptr : ndarray, shape (m + 1,), int64
     indices : ndarray, shape (nnz,), int32, out
-        Column indices; the diagonal comes first in each row.
+        Column indices; the diagonal comes first in each row, the others in
+        neighbour-list order.
     data : ndarray, shape (nnz,), 1/m2, out
 
     Returns
@@ -80,24 +93,64 @@ def fill_matrix(x, nbr, cnt, rows, row_of, member, re, coef, shift, indptr, indi
     for k in prange(len(rows)):
         i = rows[k]
         pos = indptr[k] + 1
-        diag = shift
-        for s in range(cnt[i]):
-            j = nbr[i, s]
-            if not member[j]:
-                continue
-            r2 = 0.0
-            for d in range(dim):
-                r2 += (x[j, d] - x[i, d]) ** 2
-            w = weight(np.sqrt(r2), re)
-            if w > 0.0:
-                w *= coef
-                diag += w
-                if row_of[j] >= 0:
-                    indices[pos] = row_of[j]
-                    data[pos] = -w
-                    pos += 1
+        diag = diag_surface
+        if not surface[i]:
+            diag = shift
+            for s in range(cnt[i]):
+                j = nbr[i, s]
+                if row_of[j] < 0:
+                    continue
+                r2 = 0.0
+                for d in range(dim):
+                    r2 += (x[j, d] - x[i, d]) ** 2
+                w = weight(np.sqrt(r2), re)
+                if w > 0.0:
+                    w *= coef
+                    diag += w
+                    if not surface[j]:
+                        indices[pos] = row_of[j]
+                        data[pos] = -w
+                        pos += 1
         indices[indptr[k]] = k
         data[indptr[k]] = diag
         if not np.isfinite(diag):
             bad += 1
     return NOT_FINITE if bad > 0 else 0
+
+
+@njit
+def ghost_source(x, nbr, cnt, rows, row_of, surface, re, coef, rho, g, out):
+    """Right-hand side of the ghost mirrors: out[k] = coef rho sum_j W(r_ij) g.(r_j - r_i).
+
+    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the rows off the
+    free surface; it is the part c W (p_j - p_i) of Eq 6 that the hydrostatic ghost
+    pressure p_j = p_i + rho g.(r_j - r_i) contributes, moved to the right-hand side
+    of -<lap p> (so it is added to the PPE right-hand side with the sign shown).
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, row_of, surface, re
+        See :func:`count_entries`.
+    coef : float, 1/m2
+        2 D / (lambda n0) of Eq 6.
+    rho : float, kg/m3
+    g : ndarray, shape (D,), m/s2
+    out : ndarray, shape (m,), Pa/m2, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        acc = 0.0
+        if not surface[i]:
+            for s in range(cnt[i]):
+                j = nbr[i, s]
+                if row_of[j] >= 0:
+                    continue
+                r2 = 0.0
+                head = 0.0
+                for d in range(dim):
+                    t = x[j, d] - x[i, d]
+                    r2 += t * t
+                    head += g[d] * t
+                acc += weight(np.sqrt(r2), re) * head
+        out[k] = coef * rho * acc

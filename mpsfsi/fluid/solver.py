@@ -33,7 +33,7 @@ from . import ppe
 from .neighbours import NeighbourList
 from .operators import lattice_constants
 from .params import MPSParams, _fail
-from .particles import FLUID, GHOST_KINDS, KIND_NAMES, MOVING_KINDS, PPE_KINDS, Particles
+from .particles import FLUID, KIND_NAMES, MOVING_KINDS, PPE_KINDS, Particles
 
 
 
@@ -105,6 +105,7 @@ class MPSSolver:
         self._density = np.zeros(particles.n)
         self._list = NeighbourList(lo, hi, max(params.re_grad, params.re_lap) * l0, params.skin * l0)
         self._steps_since_sort = 0
+        self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse)
         self._index_kinds()
 
     # --- state in the caller's order -------------------------------------------
@@ -191,9 +192,11 @@ class MPSSolver:
         kind = self._kind
         self._fluid = np.flatnonzero(kind == FLUID)
         self._moving = np.flatnonzero(np.isin(kind, MOVING_KINDS))
-        self._ghosts = np.flatnonzero(np.isin(kind, GHOST_KINDS))
-        self._member = np.isin(kind, PPE_KINDS)
+        self._member = np.isin(kind, PPE_KINDS if self.params.wall_pressure == "ppe" else (FLUID,))
+        self._ghosts = np.flatnonzero(~self._member)
         self._members = np.flatnonzero(self._member)
+        self._row_of = np.full(len(kind), -1, np.int64)
+        self._row_of[self._members] = np.arange(len(self._members))
 
     def _update_neighbours(self, may_sort: bool = False) -> None:
         """Rebuild the lists if particles moved too far; then, if ``may_sort`` and due,
@@ -223,7 +226,8 @@ class MPSSolver:
         Returns
         -------
         info : dict
-            ``dt`` (s), ``ppe_iterations``, ``ppe_residual``, ``unknowns`` (PPE size),
+            ``dt`` (s), ``ppe_iterations``, ``ppe_residual``, ``unknowns`` (PPE rows off the free surface),
+            ``amg_rebuilt`` (whether the AMG hierarchy was built this step),
             ``surface`` (free-surface particles), ``timings`` (s per phase:
             neighbours, density, ppe_assembly, ppe_solve, rest).
 
@@ -290,19 +294,21 @@ class MPSSolver:
         self._surface[m] = (ratio < beta) | ((ratio <= interior) & asymmetric)
         lap_time("density")
 
-        # 4. PPE (Eq 8) on the fluid and wall particles off the free surface
-        rows = m[~self._surface[m]]
-        row_of = np.full(len(x), -1, np.int64)
-        row_of[rows] = np.arange(len(rows))
-        div = np.empty(len(x))
-        ok.divergence(x, v, nbr, cnt, rows, re_grad, coef_grad, div)
-        source = ((1 - P.gamma) * rho / dt * div[rows]
-                  - P.gamma * rho / dt**2 * (self._density[rows] - self.grad.n0) / self.grad.n0)
-        A = ppe.assemble(x, self._list.nbr, self._list.cnt, rows, row_of, self._member, re_lap, coef_lap,
-                         rho * P.compressibility / dt**2)
+        # 4. PPE (Eq 8): one row per member, p = 0 rows on the free surface, ghosts as mirrors
+        surf = self._surface[m]
+        inner = m[~surf]
+        div = np.zeros(len(x))
+        ok.divergence(x, v, nbr, cnt, inner, re_grad, coef_grad, div)
+        source = ((1 - P.gamma) * rho / dt * div[m]
+                  - P.gamma * rho / dt**2 * (self._density[m] - self.grad.n0) / self.grad.n0)
+        args = (x, self._list.nbr, self._list.cnt, m, self._row_of, self._surface, re_lap, coef_lap)
+        A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
+        b = ppe.ghost_rhs(*args, rho, g) - source
+        b[surf] = 0.0
         lap_time("ppe_assembly")
-        self.ppe_system = (A, -source)
-        result = ppe.solve(A, -source, P.ppe_solver, P.ppe_tol, P.ppe_maxiter, x0=self._p[rows])
+        self.ppe_system = (A, b)
+        guess = np.where(surf, 0.0, self._p[m])
+        result = self._ppe.solve(A, b, x0=guess, ids=self._order[m])
         if not result.converged:
             raise ppe.PPEConvergenceError(
                 f"step {self.n_steps + 1} (t = {self.time:.6g} s, dt = {dt:.3g} s): the PPE solve with "
@@ -312,7 +318,9 @@ class MPSSolver:
         lap_time("ppe_solve")
         p = self._p
         p[:] = 0.0
-        p[rows] = np.maximum(result.p, 0.0) if P.clamp_negative_pressure else result.p
+        p[inner] = result.p[~surf]
+        if P.clamp_negative_pressure:
+            np.maximum(p, 0.0, out=p)
         ok.ghost_pressure(x, p, self._member, nbr, cnt, self._ghosts, re_grad, rho, g, p)
 
         # 5. corrector (Eq 4)
@@ -326,7 +334,8 @@ class MPSSolver:
         self._check(self.n_steps)
         lap_time("rest")
         return {"dt": dt, "ppe_iterations": result.iterations, "ppe_residual": result.residual,
-                "unknowns": len(rows), "surface": int(self._surface.sum()), "timings": timings}
+                "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
+                "surface": int(self._surface.sum()), "timings": timings}
 
     def run(self, t_end: float, callback=None) -> None:
         """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).

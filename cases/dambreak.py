@@ -1,0 +1,72 @@
+"""Dam break of Koshizuka & Oka (1996): a water column L wide and 2L high collapses in a 4L tank.
+
+L = 0.146 m. Observable: the surge front x/L along the floor against the
+experiment (``cases/data``, time t sqrt(2 g / L)); ``front_rms`` is the RMS
+difference of x/L (dimensionless, absolute) over the experiment's times the run
+covers, with no time shift and no tuning. The same against Martin & Moyce's
+n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mpsfsi.case import Metric, resolve_params
+from mpsfsi.fluid.params import MPSParams
+from mpsfsi.scene import FluidBlock, FrontProbe, Fluid, Scene, Tank
+
+DATA = Path(__file__).parent / "data"
+G = 9.81
+
+_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, courant=0.2, dt_max=1e-3,
+             ppe_solver="amg")
+PRESETS = {
+    "coarse": dict(_BASE),
+    "medium": dict(_BASE, l0=0.146 / 40),
+    "fine": dict(_BASE, l0=0.146 / 80),
+    "coarse-3d": dict(_BASE, dim=3, l0=0.146 / 14.6),
+}
+"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/14.6 = 1 cm, L/2 wide."""
+
+
+def scene(p: dict) -> Scene:
+    """The scene for resolved parameters ``p``."""
+    dim, L, l0 = p["dim"], p["L"], p["l0"]
+    width = round(p["width"] / l0) * l0
+    lo = (0.0, 0.0, 0.0)[:dim]
+    params = MPSParams(l0=l0, dim=dim, courant=p["courant"], dt_max=p["dt_max"], ppe_solver=p["ppe_solver"])
+    tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
+    fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank)
+    return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],
+                 output_interval=0.005, frame_interval=0.02)
+
+
+def build_scene(preset: str = "coarse", **overrides) -> Scene:
+    """The scene of ``preset`` with parameters replaced by ``overrides``."""
+    return scene(resolve_params(PRESETS, preset, overrides)[1])
+
+
+def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
+    """RMS of x/L against a reference file over its times within the run (time t sqrt(2 g / L))."""
+    ref = np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
+    t_star = t * np.sqrt(2 * G / L)
+    inside = (ref[:, 0] > 0) & (ref[:, 0] <= t_star[-1])
+    ours = np.interp(ref[inside, 0], t_star, x / L)
+    return float(np.sqrt(np.mean((ours - ref[inside, 1]) ** 2)))
+
+
+def metrics(result, p: dict) -> dict[str, Metric]:
+    """Front RMS against the experiments; sizes."""
+    t, x = result.t, result.probes["front_x"]
+    state = result.model.fluid.particles
+    from mpsfsi.fluid import FLUID
+
+    return {
+        "front_rms": Metric(front_rms(t, x, p["L"], "koshizuka_oka1996_exp_front_pysph.csv"), None, "1"),
+        "front_rms_martin_moyce": Metric(front_rms(t, x, p["L"], "martinmoyce1952_n2eq2_front_table2_ocellaris.csv"),
+                                         None, "1"),
+        "front_rms_original_mps": Metric(front_rms(t, x, p["L"], "koshizuka_oka1996_mps_front_pysph.csv"), None, "1"),
+        "n_particles": Metric(int(np.count_nonzero(state.kind == FLUID)), None, "1"),
+        "steps": Metric(result.steps, None, "1"),
+    }

@@ -1,0 +1,79 @@
+"""Water column at rest on a simply supported elastic plate (paper 3.2.1, coupled).
+
+A 0.4 x 0.4 x 0.6 m column of water stands on the aluminium plate of
+``plate-static`` (0.4 x 0.4 x 0.04 m, E 67.5 GPa, nu 0.34, rho 2700), which forms
+the tank's floor; the tank's walls are rigid. The fluid loads the plate through
+the interface on its ``wetted`` (top) face; the plate's motion moves the interface
+particles. Observables (averaged over the second half of the run, when the plate
+oscillates about its equilibrium):
+
+- ``plate_force``: the fluid's load on the plate against rho g H a b = 941.76 N;
+- ``center_deflection``: mid-plane centre against Kirchhoff (Eq 28, -1.773e-6 m);
+- ``center_deflection_vs_structure_only``: against ``plate-static``'s solution on
+  the same mesh under the exact hydrostatic load (isolates the coupling error);
+- ``energy_drift``: max |E - E0| / E0 of the system energy (Eqs 29-32).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cases import plate_static
+from mpsfsi.case import Metric, resolve_params
+from mpsfsi.fluid.params import MPSParams
+from mpsfsi.scene import Coupling, Fluid, FluidBlock, PointProbe, Scene, Tank
+from mpsfsi.signals import relative_drift
+from mpsfsi.theory import flexural_rigidity, kirchhoff_center_deflection
+
+G = 9.81
+_BASE = dict(plate_static.PRESETS["coarse"], l0=0.02, dt=5e-4, t_end=0.05, k=1, transfer="shape",
+             rho_water=1000.0, courant=0.2)
+PRESETS = {
+    "coarse": dict(_BASE),
+    "medium": dict(_BASE, l0=0.01, dt=2.5e-4, t_end=0.1, grid=0.02),
+    "paper": dict(_BASE, l0=0.008, dt=2e-5, t_end=0.2, grid=0.01),
+}
+"""``coarse``: l0 = 0.02 (12,000 fluid particles), a few minutes on 2 cores;
+``paper``: the paper's l0 = 0.008 and dt = 2e-5 (an overnight run)."""
+
+
+def scene(p: dict) -> Scene:
+    """The scene for resolved parameters ``p``."""
+    plate = plate_static.scene(p).bodies[0]
+    plate = type(plate)(**{**plate.__dict__, "pressure": ()})  # the fluid loads it now
+    a, b, H, l0 = p["a"], p["b"], p["water_depth"], p["l0"]
+    params = MPSParams(l0=l0, dim=3, rho=p["rho_water"], courant=p["courant"], dt_max=p["dt"])
+    top = round(1.25 * H / l0) * l0
+    fluid = Fluid(params, (FluidBlock((0.0, 0.0, 0.0), (a, H, b)),), Tank((0.0, 0.0, 0.0), (a, top, b)))
+    centre = PointProbe("center", "plate", (a / 2, -p["h"] / 2, b / 2))
+    return Scene(bodies=(plate,), fluid=fluid, probes=(centre,),
+                 coupling=Coupling(k=p["k"], transfer=p["transfer"]), dt=p["dt"], t_end=p["t_end"],
+                 output_interval=p["dt"] * p["k"], frame_interval=p["t_end"] / 10)
+
+
+def build_scene(preset: str = "coarse", **overrides) -> Scene:
+    """The scene of ``preset`` with parameters replaced by ``overrides``."""
+    return scene(resolve_params(PRESETS, preset, overrides)[1])
+
+
+def structure_only_deflection(p: dict) -> float:
+    """Centre deflection of ``plate-static`` on the same mesh under rho_w g H + self-weight, m."""
+    from mpsfsi.runner import simulate
+
+    return float(simulate(plate_static.scene(p), progress=False).probes["center_uy"][-1])
+
+
+def metrics(result, p: dict) -> dict[str, Metric]:
+    """Force, deflection (vs Kirchhoff and vs structure-only) and energy drift."""
+    late = result.t >= 0.5 * result.t[-1]
+    force = -float(np.mean(result.probes["plate_fluid_force_y"][late]))
+    w = float(np.mean(result.probes["center_uy"][late]))
+    q = p["rho_water"] * G * p["water_depth"] + p["rho"] * G * p["h"]
+    kirchhoff = -kirchhoff_center_deflection(q, p["a"], flexural_rigidity(p["E"], p["nu"], p["h"]))
+    e = result.energies["system_total"] + result.energies["plate_dissipated"]
+    return {
+        "plate_force": Metric(force, p["rho_water"] * G * p["water_depth"] * p["a"] * p["b"], "N"),
+        "center_deflection": Metric(w, kirchhoff, "m"),
+        "center_deflection_vs_structure_only": Metric(w, structure_only_deflection(p), "m"),
+        "energy_drift": Metric(relative_drift(e), None, "1"),
+        "steps": Metric(result.steps, None, "1"),
+    }

@@ -1,0 +1,70 @@
+"""Water at rest in a box tank (fluid only): hydrostatic pressure, stability.
+
+A column of water H deep in a tank W wide (and W deep in 3D). After settling, the
+pressure on the floor must be rho g H and the pressure field rho g (H - y).
+Observables: ``bottom_pressure`` (the floor wall particles' pressure extrapolated
+to the floor with the wall's Neumann condition, p_wall - rho g l0 / 2, averaged
+over the central half of the floor) against rho g H; ``profile_rms`` (RMS of
+p - rho g (H - y) over the fluid particles, relative to rho g H); the kinetic
+energy at the end relative to its maximum; particles that left the tank.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mpsfsi.case import Metric, resolve_params
+from mpsfsi.fluid.params import MPSParams
+from mpsfsi.scene import Fluid, FluidBlock, PressureProbe, Scene, Tank
+
+_BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
+             ppe_solver="amg", rho=1000.0)
+PRESETS = {
+    "coarse": dict(_BASE),
+    "medium": dict(_BASE, l0=0.01),
+}
+"""``coarse``: 3D, l0 = 0.02 (1,000 fluid particles); ``--set dim=2`` for the 2D tank."""
+
+
+def scene(p: dict) -> Scene:
+    """The scene for resolved parameters ``p``."""
+    dim, W, H, l0 = p["dim"], p["width"], p["depth"], p["l0"]
+    lo = (0.0, 0.0, 0.0)[:dim]
+    top = H + 0.5 * H
+    hi_tank = (W, round(top / l0) * l0, W)[:dim]
+    params = MPSParams(l0=l0, dim=dim, rho=p["rho"], courant=p["courant"], dt_max=p["dt_max"],
+                       ppe_solver=p["ppe_solver"])
+    fluid = Fluid(params, (FluidBlock(lo, (W, H, W)[:dim]),), Tank(lo, hi_tank))
+    mid = (W / 2, H / 2, W / 2)[:dim]
+    return Scene(fluid=fluid, probes=(PressureProbe("mid", mid),), dt=p["dt_max"], t_end=p["t_end"],
+                 output_interval=p["t_end"] / 100, frame_interval=p["t_end"] / 10,
+                 gravity=(0.0, -9.81, 0.0))
+
+
+def build_scene(preset: str = "coarse", **overrides) -> Scene:
+    """The scene of ``preset`` with parameters replaced by ``overrides``."""
+    return scene(resolve_params(PRESETS, preset, overrides)[1])
+
+
+def metrics(result, p: dict) -> dict[str, Metric]:
+    """Floor pressure, profile RMS, final/peak kinetic energy, escaped particles."""
+    from mpsfsi.fluid import FLUID, WALL
+
+    g, rho, H, W, l0 = 9.81, p["rho"], p["depth"], p["width"], p["l0"]
+    state = result.model.fluid.particles
+    x, kind, pr = state.x, state.kind, state.p
+    horizontal = [0] if p["dim"] == 2 else [0, 2]
+    central = np.all(np.abs(x[:, horizontal] - W / 2) < W / 4, axis=1)
+    floor = (kind == WALL) & np.isclose(x[:, 1], -0.5 * l0) & central
+    p_floor = float(np.mean(pr[floor]) - 0.5 * l0 * rho * g)
+    fluid = kind == FLUID
+    profile = np.sqrt(np.mean((pr[fluid] - rho * g * (H - x[fluid, 1])) ** 2)) / (rho * g * H)
+    ke = result.energies["fluid_kinetic"]
+    inside = np.all((x[fluid][:, horizontal] > 0) & (x[fluid][:, horizontal] < W), axis=1) & (x[fluid, 1] > 0)
+    return {
+        "bottom_pressure": Metric(p_floor, rho * g * H, "Pa"),
+        "profile_rms": Metric(float(profile), None, "1"),
+        "kinetic_energy_final_over_peak": Metric(float(ke[-1] / max(ke.max(), 1e-300)), None, "1"),
+        "escaped_particles": Metric(int(np.count_nonzero(~inside)), None, "1"),
+        "n_particles": Metric(int(np.count_nonzero(fluid)), None, "1"),
+        "steps": Metric(result.steps, None, "1"),
+    }
