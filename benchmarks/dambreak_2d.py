@@ -1,28 +1,40 @@
-"""Wall time per simulated second of a 2D dam break (prints, asserts nothing).
+"""2D dam break: wall time per simulated second, and accuracy against Koshizuka & Oka (prints, asserts nothing).
 
-Koshizuka & Oka's column scaled to L = 1 m: water 1 m x 2 m in a tank 4 m long,
-l0 = 0.01 m (20,000 fluid particles). Runs ``--t-end`` seconds of physical time
-(default 0.05 s) and extrapolates the wall time to one simulated second.
+Speed (default): Koshizuka & Oka's column scaled to L = 1 m: water 1 m x 2 m in a
+tank 4 m long, l0 = 0.01 m (20,000 fluid particles). Runs ``--t-end`` seconds of
+physical time (default 0.05 s) and extrapolates the wall time to one simulated
+second.
 
-    python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01]
+Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, in a
+4L tank, at l0 = L / N for each N given; runs to the last experimental time
+(t sqrt(2 g / L) = 3.096) and prints the RMS of the front position x / L
+(``surge_front``) against ``koshizuka_oka1996_exp_front_pysph.csv`` at the
+experiment's times, with no time shift, and the wall time.
+
+    python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2]
+    python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
 """
 import argparse
+import math
 import time
 
 import numpy as np
 
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, surge_front
 
+EXPERIMENT = "/work/shared/reference/data/koshizuka_oka1996_exp_front_pysph.csv"
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-end", type=float, default=0.05, help="physical time to run, s")
-    ap.add_argument("--l0", type=float, default=0.01, help="particle spacing, m")
-    args = ap.parse_args()
-    L, l0 = 1.0, args.l0
+
+def dam_break(L: float, l0: float, courant: float) -> MPSSolver:
+    """Column L x 2L at the left of a tank 4L long and 3L high (inner box)."""
     tank = ((0.0, 0.0), (4 * L, 3 * L))
     parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (L, 2 * L), l0, tank=tank))
-    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    return MPSSolver(parts, MPSParams(l0=l0, dim=2, courant=courant))
+
+
+def speed(args):
+    L, l0 = 1.0, args.l0
+    solver = dam_break(L, l0, args.courant)
     solver.step()                                   # compilation and first lists, not timed
     t0 = time.perf_counter()
     infos = []
@@ -31,12 +43,44 @@ def main():
     wall = time.perf_counter() - t0
     simulated = sum(i["dt"] for i in infos)
     phases = {p: sum(i["timings"][p] for i in infos) / wall for p in infos[0]["timings"]}
-    print(f"particles {parts.n} (fluid {parts.count(0)}), l0 = {l0} m, {len(infos)} steps, "
+    parts = solver.particles
+    print(f"particles {parts.n} (fluid {parts.count(0)}), l0 = {l0} m, courant {args.courant}, {len(infos)} steps, "
           f"median dt {np.median([i['dt'] for i in infos]):.2e} s, median PPE iterations "
-          f"{np.median([i['ppe_iterations'] for i in infos]):.0f}")
+          f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, AMG builds {sum(i['amg_rebuilt'] for i in infos)}")
     print(f"simulated {simulated:.4f} s in {wall:.1f} s wall: {wall / simulated:.0f} s wall per simulated second")
     print("share of wall time: " + ", ".join(f"{p} {v:.0%}" for p, v in phases.items()))
-    print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(solver.particles, l0) / L:.3f}")
+    print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(parts, l0) / L:.3f}")
+
+
+def accuracy(args):
+    t_ref, x_ref = np.loadtxt(args.experiment, delimiter=",", skiprows=1).T
+    L, g = 0.146, 9.81
+    scale = math.sqrt(2 * g / L)                    # t* = t sqrt(2 g / L)
+    print(f"{'L/l0':>5} {'fluid':>6} {'steps':>6} {'wall (s)':>9} {'RMS x/L':>8}   x/L at the experiment's t*")
+    for n in args.accuracy:
+        l0 = L / n
+        solver = dam_break(L, l0, args.courant)
+        t0 = time.perf_counter()
+        front = []
+        for t in t_ref / scale:
+            solver.run(t)
+            front.append(surge_front(solver.particles, l0) / L)
+        wall = time.perf_counter() - t0
+        rms = float(np.sqrt(np.mean((np.array(front) - x_ref) ** 2)))
+        print(f"{n:>5} {solver.particles.count(0):>6} {solver.n_steps:>6} {wall:>9.1f} {rms:>8.3f}   "
+              + " ".join(f"{f:.2f}" for f in front))
+    print("experiment:" + " " * 34 + " ".join(f"{f:.2f}" for f in x_ref))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-end", type=float, default=0.05, help="physical time to run, s")
+    ap.add_argument("--l0", type=float, default=0.01, help="particle spacing, m")
+    ap.add_argument("--courant", type=float, default=MPSParams(l0=1.0).courant, help="Courant number of Eq 20")
+    ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
+    ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")
+    args = ap.parse_args()
+    accuracy(args) if args.accuracy else speed(args)
 
 
 if __name__ == "__main__":

@@ -25,15 +25,19 @@ from mpsfsi.signals import relative_drift
 from mpsfsi.theory import flexural_rigidity, kirchhoff_center_deflection
 
 G = 9.81
-_BASE = dict(plate_static.PRESETS["coarse"], l0=0.02, dt=5e-4, t_end=0.05, k=1, transfer="shape",
+_BASE = dict(plate_static.PRESETS["coarse"], l0=0.02, dt=5e-5, t_end=0.01, k=1, transfer="shape",
              rho_water=1000.0, courant=0.2)
 PRESETS = {
     "coarse": dict(_BASE),
-    "medium": dict(_BASE, l0=0.01, dt=2.5e-4, t_end=0.1, grid=0.02),
+    "medium": dict(_BASE, l0=0.01, dt=2.5e-5, t_end=0.02, grid=0.02),
     "paper": dict(_BASE, l0=0.008, dt=2e-5, t_end=0.2, grid=0.01),
 }
-"""``coarse``: l0 = 0.02 (12,000 fluid particles), a few minutes on 2 cores;
-``paper``: the paper's l0 = 0.008 and dt = 2e-5 (an overnight run)."""
+"""``coarse``: l0 = 0.02 (12,000 fluid particles), ~3 minutes on 2 cores;
+``paper``: the paper's l0 = 0.008, dt = 2e-5 and 0.2 s (an overnight run).
+
+The staggered scheme needs dt well below the plate's wet period: at dt = 5e-4 s the
+coarse plate (dry period 0.83 ms) exchanges energy with the fluid unstably
+(added-mass effect), at 5e-5 s it settles smoothly."""
 
 
 def scene(p: dict) -> Scene:

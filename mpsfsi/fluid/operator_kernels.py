@@ -96,8 +96,11 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, out):
 
 
 @njit
-def divergence(x, u, nbr, cnt, rows, re, coef, out):
+def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
     """Divergence model, Eq 5: coef sum_j (u_j - u_i).(r_j - r_i) / r_ij^2 W(r_ij), coef = D / n0.
+
+    The sum runs over the neighbours j with ``member[j]`` (in the PPE the others are
+    mirrors whose velocity enters through the wall condition instead).
 
     Parameters
     ----------
@@ -105,6 +108,7 @@ def divergence(x, u, nbr, cnt, rows, re, coef, out):
     u : ndarray, shape (n, D), m/s
     nbr, cnt, rows, re
         See :func:`density_and_asymmetry`.
+    member : ndarray, shape (n,), bool
     coef : float
     out : ndarray, shape (n,), 1/s, out
     """
@@ -114,6 +118,8 @@ def divergence(x, u, nbr, cnt, rows, re, coef, out):
         acc = 0.0
         for s in range(cnt[i]):
             j = nbr[i, s]
+            if not member[j]:
+                continue
             r2 = 0.0
             dot = 0.0
             for d in range(dim):

@@ -87,7 +87,7 @@ class MPSParams:
     ppe_solver: str = "amg"
     ppe_tol: float = 1e-8
     ppe_maxiter: int = 1000
-    wall_pressure: str = "mirror"
+    wall_pressure: str = "ppe"
     amg_reuse: int = 20
     gradient: str = "paper"
     clamp_negative_pressure: bool = True

@@ -14,10 +14,13 @@ over its member neighbours j, with c = 2 D / (lambda n0). Free-surface neighbour
 The matrix is symmetric; the diagonal ``shift`` (artificial compressibility) makes
 it positive definite even for a region without free surface.
 
-Ghost neighbours j (not members) enter Eq 6 as Neumann mirrors with the hydrostatic
-pressure p_j = p_i + rho g.(r_j - r_i): their terms c W (p_j - p_i) do not depend on
-the unknowns and go to the right-hand side (:func:`ghost_source`), so that near-wall
-particles see a full stencil and the matrix stays symmetric.
+Ghost neighbours j (not members) enter Eq 6 as Neumann mirrors whose pressure
+p_j = p_i + rho / dt (u*_i - u_j).(r_j - r_i) carries the projection's wall condition
+dp/dn = rho / dt (u* - u_wall).n (at rest u* = g dt: the hydrostatic p_j = p_i +
+rho g.(r_j - r_i)). Their terms c W (p_j - p_i) do not depend on the unknowns and
+go to the right-hand side (:func:`ghost_source`), so near-wall particles see a
+full stencil and the matrix stays symmetric. The wall condition replaces the
+ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 """
 import numpy as np
 
@@ -119,23 +122,23 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
 
 
 @njit
-def ghost_source(x, nbr, cnt, rows, row_of, surface, re, coef, rho, g, out):
-    """Right-hand side of the ghost mirrors: out[k] = coef rho sum_j W(r_ij) g.(r_j - r_i).
+def ghost_source(x, u, nbr, cnt, rows, row_of, surface, re, coef, out):
+    """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
 
     The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the rows off the
-    free surface; it is the part c W (p_j - p_i) of Eq 6 that the hydrostatic ghost
-    pressure p_j = p_i + rho g.(r_j - r_i) contributes, moved to the right-hand side
-    of -<lap p> (so it is added to the PPE right-hand side with the sign shown).
+    free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that the
+    mirror pressure contributes, moved to the right-hand side of -<lap p> (so it is
+    added to the PPE right-hand side with the sign shown).
 
     Parameters
     ----------
     x, nbr, cnt, rows, row_of, surface, re
         See :func:`count_entries`.
+    u : ndarray, shape (n, D), m/s
+        Predicted velocities u* (prescribed ones for walls).
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
-    rho : float, kg/m3
-    g : ndarray, shape (D,), m/s2
-    out : ndarray, shape (m,), Pa/m2, out
+    out : ndarray, shape (m,), 1/s, out
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
@@ -151,6 +154,6 @@ def ghost_source(x, nbr, cnt, rows, row_of, surface, re, coef, rho, g, out):
                 for d in range(dim):
                     t = x[j, d] - x[i, d]
                     r2 += t * t
-                    head += g[d] * t
+                    head += (u[i, d] - u[j, d]) * t
                 acc += weight(np.sqrt(r2), re) * head
-        out[k] = coef * rho * acc
+        out[k] = coef * acc

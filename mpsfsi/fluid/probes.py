@@ -6,6 +6,7 @@ and use its fluid particles only; y is the vertical axis.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .operators import weight
 from .particles import FLUID, Particles
@@ -32,17 +33,24 @@ def pressure_at(particles: Particles, point, re: float) -> float:
     return float(w @ particles.p[f] / total) if total > 0 else float("nan")
 
 
-def surge_front(particles: Particles, l0: float, y_floor: float = 0.0) -> float:
-    """Surge front: the largest x of the fluid particles in the two rows above the floor, plus l0 / 2 (m).
+def surge_front(particles: Particles, l0: float, y_floor: float = 0.0, min_neighbours: int = 2) -> float:
+    """Surge front: the largest x of the connected fluid particles in the two rows above the floor, plus l0 / 2 (m).
 
-    A particle stands for a cell of size l0, so the front of the water lies half a
-    spacing ahead of the last particle (at t = 0 it is the block's face). NaN if no
-    fluid particle is within ``2 l0`` above ``y_floor``.
+    A particle counts if it lies less than ``2 l0`` above ``y_floor`` and has at
+    least ``min_neighbours`` other fluid particles within ``1.5 l0`` (so single
+    splashed droplets or a pair running ahead do not move the front; 0 counts every
+    particle). A particle stands for a cell of size l0, so the front of the water
+    lies half a spacing ahead of the last particle (at t = 0 it is the block's
+    face). NaN if no particle counts.
     """
     f = particles.indices(FLUID)
     x = particles.x[f]
-    near = x[:, 1] < y_floor + 2 * l0
-    return float(x[near, 0].max() + 0.5 * l0) if near.any() else float("nan")
+    near = np.flatnonzero(x[:, 1] < y_floor + 2 * l0)
+    if near.size and min_neighbours > 0:
+        tree = cKDTree(x)
+        counts = tree.query_ball_point(x[near], 1.5 * l0, return_length=True) - 1     # minus itself
+        near = near[counts >= min_neighbours]
+    return float(x[near, 0].max() + 0.5 * l0) if near.size else float("nan")
 
 
 def water_height(particles: Particles, gauge, l0: float, y_floor: float = 0.0) -> float:

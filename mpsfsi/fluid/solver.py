@@ -298,12 +298,12 @@ class MPSSolver:
         surf = self._surface[m]
         inner = m[~surf]
         div = np.zeros(len(x))
-        ok.divergence(x, v, nbr, cnt, inner, re_grad, coef_grad, div)
+        ok.divergence(x, v, nbr, cnt, inner, self._member, re_grad, coef_grad, div)
         source = ((1 - P.gamma) * rho / dt * div[m]
                   - P.gamma * rho / dt**2 * (self._density[m] - self.grad.n0) / self.grad.n0)
         args = (x, self._list.nbr, self._list.cnt, m, self._row_of, self._surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
-        b = ppe.ghost_rhs(*args, rho, g) - source
+        b = ppe.ghost_rhs(*args, v, rho / dt) - source
         b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)

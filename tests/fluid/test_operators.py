@@ -112,7 +112,7 @@ def test_divergence_of_linear_field(dim):
     B = np.arange(1.0, 1.0 + dim * dim).reshape(dim, dim)
     u = x @ B.T
     out = np.zeros(len(x))
-    ok.divergence(x, u, nl.nbr, nl.cnt, rows, re, dim / c.n0, out)
+    ok.divergence(x, u, nl.nbr, nl.cnt, rows, np.ones(len(x), bool), re, dim / c.n0, out)
     # Eq 5 of u = B x on a full lattice gives trace(B) exactly (same symmetry as the gradient)
     np.testing.assert_allclose(out[rows], np.trace(B), rtol=1e-12)
 

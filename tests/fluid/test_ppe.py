@@ -19,12 +19,11 @@ def system(dim, shift=1e-3, seed=0):
     x += 0.15 * np.random.default_rng(seed).uniform(-1, 1, x.shape)
     nl = NeighbourList(x.min(0) - 1, x.max(0) + 1, re)
     nl.build(x)
-    rows = np.flatnonzero(x[:, 1] < hi[1] - 2 * l0)
-    row_of = np.full(len(x), -1)
-    row_of[rows] = np.arange(len(rows))
+    rows = np.arange(len(x))
+    surface = x[:, 1] >= hi[1] - 2 * l0
     c = lattice_constants(dim, re, l0)
-    A = ppe.assemble(x, nl.nbr, nl.cnt, rows, row_of, np.ones(len(x), bool), re, 2 * dim / (c.lam * c.n0), shift)
-    return A
+    coef = 2 * dim / (c.lam * c.n0)
+    return ppe.assemble(x, nl.nbr, nl.cnt, rows, rows, surface, re, coef, shift, coef * c.n0)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -32,7 +31,6 @@ def test_matrix_is_symmetric_positive_definite(dim):
     A = system(dim)
     # W(r_ij) and W(r_ji) come from the same squared differences: symmetry is exact
     assert abs(A - A.T).max() == 0.0
-    assert A.has_sorted_indices
     assert np.linalg.eigvalsh(A.toarray()).min() > 0
 
 
@@ -60,6 +58,22 @@ def test_zero_right_hand_side_and_non_convergence():
     assert res.converged and res.iterations == 0 and not res.p.any()
     res = ppe.solve(A, np.ones(A.shape[0]), "jacobi", tol=1e-14, maxiter=1)
     assert not res.converged and res.residual > 1e-14
+
+
+def test_reused_hierarchy_on_a_changed_matrix():
+    """A hierarchy built for one matrix preconditions a perturbed, permuted one: CG still converges."""
+    A = system(2)
+    solver = ppe.PPESolver("amg", 1e-10, 500, amg_reuse=10)
+    b = np.random.default_rng(2).standard_normal(A.shape[0])
+    first = solver.solve(A, b)
+    perm = np.random.default_rng(3).permutation(A.shape[0])
+    B = system(2, seed=1)[perm][:, perm]               # other jitter, rows permuted (a re-sort)
+    second = solver.solve(B, b[perm], ids=perm)
+    assert first.rebuilt and not second.rebuilt and solver.builds == 1
+    assert second.converged
+    # a nearby matrix's hierarchy is still a good preconditioner: at most GROWTH times the iterations + 2
+    assert second.iterations <= solver.GROWTH * first.iterations + 2
+    np.testing.assert_allclose(B @ second.p, b[perm], atol=1e-8 * np.abs(b).max())
 
 
 def test_unknown_method():

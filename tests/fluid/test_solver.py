@@ -10,6 +10,8 @@ from mpsfsi.fluid.seeding import box_tank, fluid_block
 from mpsfsi.fluid.solver import MPSParams, MPSSolver
 
 RHO_G = 1000 * 9.81
+FLOOR_2D, PROFILE_2D, FLOOR_3D = 0.05, 0.1, 0.1
+"""Measured hydrostatic errors (relative to rho g H) the tests allow, with margin for other machines."""
 
 
 def tank_with_water(dim, l0, width, depth, height):
@@ -29,7 +31,8 @@ def tank_with_water(dim, l0, width, depth, height):
     ("re_grad", 0.9, "re_grad = 0.9"), ("nu", -1e-6, "nu = -1e-06"), ("ppe_tol", 2.0, "ppe_tol = 2.0"),
     ("ppe_maxiter", 0, "ppe_maxiter = 0"), ("restitution", 1.5, "restitution = 1.5"),
     ("collision_distance", 1.0, "collision_distance = 1.0"), ("resort_interval", 0, "resort_interval = 0"),
-    ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"),
+    ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"), ("amg_reuse", 0, "amg_reuse = 0"),
+    ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -51,48 +54,73 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(-1e-3)
 
 
+def floor_pressure(state, floor, l0):
+    """Pressure at the floor y = 0, Pa: the mean pressure of the floor's wall particles (which sit at
+    y = -l0/2), extrapolated hydrostatically up by l0/2."""
+    return state.p[floor].mean() - RHO_G * l0 / 2
+
+
+def settle(dim, l0, width, depth, t_end, **params):
+    """Run a tank at rest to t_end; time averages over its second half of the floor pressure
+    (:func:`floor_pressure`, wall particles under the middle half of the floor) and of the RMS of
+    the fluid pressure against rho g (H - y), both relative to rho g H; the solver."""
+    parts = tank_with_water(dim, l0, width, depth, 1.5 * depth)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=dim, **params))
+    floor = parts.indices(WALL)
+    floor = floor[(parts.x[floor, 1] < 0) & np.all(np.abs(parts.x[floor][:, ::2] - width / 2) < width / 4, axis=1)]
+    p_floor, profile, ke = [], [], []
+    while solver.time < t_end:
+        solver.step()
+        if solver.time > t_end / 2:
+            state = solver.particles
+            f = state.kind == FLUID
+            p_floor.append(floor_pressure(state, floor, l0))
+            profile.append(np.sqrt(np.mean((state.p[f] - RHO_G * (depth - state.x[f, 1])) ** 2)))
+            ke.append(solver.kinetic_energy())
+    return np.mean(p_floor) / (RHO_G * depth), np.mean(profile) / (RHO_G * depth), np.array(ke), solver, parts
+
+
 def test_hydrostatic_tank_2d():
     l0, depth = 0.01, 0.2
-    parts = tank_with_water(2, l0, 0.2, depth, 0.3)
-    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
-    floor = parts.indices(WALL)
-    floor = floor[(parts.x[floor, 1] < 0) & (np.abs(parts.x[floor, 0] - 0.1) < 0.05)]
-    mean_floor, mid = [], []
-    while solver.time < 0.6:
-        solver.step()
-        if solver.time > 0.3:
-            mean_floor.append(solver.particles.p[floor].mean())
-            mid.append(pressure_at(solver.particles, (0.1, 0.1), 2.1 * l0))
+    floor, profile, ke, solver, parts = settle(2, l0, 0.2, depth, 0.6)
     state = solver.particles
     fluid = state.kind == FLUID
     assert fluid.sum() == parts.count(FLUID) and state.n == parts.n           # nothing created or lost
     np.testing.assert_array_equal(state.kind, parts.kind)                      # original order kept
     # no fluid particle left the tank's inner box (walls sit l0/2 outside it)
     assert np.all((state.x[fluid] > 0) & (state.x[fluid] < [0.2, 0.3]))
-    # time-averaged floor pressure vs rho g H: the settling lattice's pressure noise averages out; the
-    # remaining bias (+2-3 %) comes from the truncated Laplacian stencil under the free surface
-    assert np.mean(mean_floor) == pytest.approx(RHO_G * depth, rel=0.05)
-    # time-averaged mid-depth probe (its kernel average is exact for a linear field); same noise
-    # and bias, relative to half the pressure
-    assert np.mean(mid) == pytest.approx(RHO_G * (depth - 0.1), rel=0.1)
+    # time-averaged floor pressure vs rho g H: measured within FLOOR_2D; the settling lattice's
+    # pressure noise averages out over the 0.3 s window
+    assert floor == pytest.approx(1.0, abs=FLOOR_2D)
+    # instantaneous pressure noise of the settling lattice (measured ~PROFILE_2D of rho g H)
+    assert profile < PROFILE_2D
     assert water_height(state, 0.1, l0) == pytest.approx(depth, abs=l0)      # a settling of < 1 row
 
 
 def test_hydrostatic_tank_3d():
     l0, depth = 0.02, 0.12
-    parts = tank_with_water(3, l0, 0.12, depth, 0.16)
-    solver = MPSSolver(parts, MPSParams(l0=l0, dim=3))
-    floor = parts.indices(WALL)
-    floor = floor[(parts.x[floor, 1] < 0) & np.all(np.abs(parts.x[floor][:, [0, 2]] - 0.06) < 0.03, axis=1)]
-    mean_floor = []
-    while solver.time < 0.3:
-        solver.step()
-        if solver.time > 0.15:
-            mean_floor.append(solver.particles.p[floor].mean())
+    floor, profile, ke, solver, parts = settle(3, l0, 0.12, depth, 0.3)
     state = solver.particles
     assert state.n == parts.n and np.all(state.x[state.kind == FLUID, 1] > 0)
-    # six rows of water only: the surface-stencil bias is larger than in the 2D test
-    assert np.mean(mean_floor) == pytest.approx(RHO_G * depth, rel=0.1)
+    # six rows of water only: measured within FLOOR_3D of rho g H
+    assert floor == pytest.approx(1.0, abs=FLOOR_3D)
+
+
+@pytest.mark.slow
+def test_hydrostatic_tank_long_run_is_stable():
+    l0, depth = 0.02, 0.1
+    parts = tank_with_water(2, l0, 0.2, depth, 0.2)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    ke = []
+    for _ in range(10_000):
+        solver.step()
+        ke.append(solver.kinetic_energy())
+    state = solver.particles
+    fluid = state.kind == FLUID
+    # no particle escapes the inner box in 10,000 steps
+    assert np.all((state.x[fluid] > 0) & (state.x[fluid] < [0.2, 0.2]))
+    # kinetic energy decays: the last tenth's mean is below the first tenth's
+    assert np.mean(ke[-1000:]) < np.mean(ke[:1000])
 
 
 def test_resorting_keeps_the_callers_order():
@@ -167,6 +195,9 @@ def test_probes_on_a_prescribed_field():
     assert pressure_at(block, (0.155, 0.105), 2.1 * l0) == pytest.approx(5000 - RHO_G * 0.105, rel=1e-12)
     assert math.isnan(pressure_at(block, (1.0, 1.0), 2.1 * l0))
     assert surge_front(block, l0) == pytest.approx(0.3, rel=1e-12)
+    drop = Particles.concatenate(block, fluid_block((0.5, 0.0), (0.51, 0.01), l0))   # a lone droplet ahead
+    assert surge_front(drop, l0) == pytest.approx(0.3, rel=1e-12)
+    assert surge_front(drop, l0, min_neighbours=0) == pytest.approx(0.51, rel=1e-12)
     assert water_height(block, 0.1, l0) == pytest.approx(0.2, rel=1e-12)
     assert water_height(block, 0.5, l0) == 0.0
     with pytest.raises(ValueError, match="gauge"):

@@ -1,0 +1,36 @@
+"""Coupled water column on an elastic plate (reduced: l0 = 0.04, 10 ms)."""
+import numpy as np
+import pytest
+
+from cases import plate_static
+from mpsfsi import run_case
+from mpsfsi.case import resolve_params
+from mpsfsi.runner import simulate
+
+
+@pytest.fixture(scope="module")
+def coupled():
+    return run_case("hydrostatic-plate", "coarse", {"l0": 0.04, "dt": 1e-4, "t_end": 0.01}, progress=False)
+
+
+def test_runs_stably_and_loads_the_plate(coupled):
+    """Finite throughout; the mean load is within 15 % of rho g H a b (the fluid solver's own
+    hydrostatic bias at 15 particle rows is about +10 %); energy drift below 1e-3."""
+    _, _, result, m = coupled
+    assert all(np.all(np.isfinite(v)) for v in result.probes.values())
+    assert abs(m["plate_force"].rel_error) < 0.15
+    assert m["energy_drift"].value < 1e-3
+    assert result.sizes["interface_particles"] == 3 * 10 * 10
+
+
+def test_deflection_consistent_with_the_transferred_force(coupled):
+    """The coupled deflection equals the structure-only deflection under the same mean load
+    (uniform pressure F / (a b) + self-weight) within 2 %: the interface transfers what the
+    fluid exerts, whatever the fluid's own error."""
+    _, p, result, m = coupled
+    late = result.t >= 0.5 * result.t[-1]
+    w_coupled = np.mean(result.probes["center_uy"][late])
+    force = m["plate_force"].value
+    _, q = resolve_params(plate_static.PRESETS, "coarse", {"water_depth": force / (p["a"] * p["b"] * 1000.0 * 9.81)})
+    w_static = simulate(plate_static.scene(q), progress=False).probes["center_uy"][-1]
+    assert w_coupled == pytest.approx(w_static, rel=0.02)
