@@ -153,6 +153,8 @@ class ElasticBody:
         Facet groups with zero normal displacement.
     pressure : tuple of (str, float)
         Uniform pressure (Pa) on named facets, pushing into the body.
+    traction : tuple of (str, (tx, ty, tz))
+        Uniform dead-load traction vector (Pa) on named facets.
     wetted : tuple of str
         Facet groups in contact with the fluid (used by the coupling).
     gravity : bool
@@ -164,6 +166,13 @@ class ElasticBody:
         Linear solver for K (static) or K_eff (Newmark); 'auto' chooses by size.
     tol : float
         Relative residual of the AMG-preconditioned CG solve.
+    kinematics : {'linear', 'nonlinear'}
+        Small strain, or total Lagrangian St Venant-Kirchhoff (large rotations;
+        Newton iterations in every static load step and Newmark step).
+    load_steps : int
+        Equal load increments of a nonlinear static solve.
+    newton_tol : float
+        Newton converges when |residual| <= newton_tol |load|.
     initial_velocity : callable or None
         ``f(x) -> v`` with ``x`` of shape (3, n) in m and ``v`` (3, n) in m/s.
     """
@@ -177,12 +186,16 @@ class ElasticBody:
     support_model: str = "lateral-faces"
     symmetry: tuple[str, ...] = ()
     pressure: tuple[tuple[str, float], ...] = ()
+    traction: tuple[tuple[str, tuple[float, float, float]], ...] = ()
     wetted: tuple[str, ...] = ()
     gravity: bool = True
     rayleigh: tuple[float, float] = (0.0, 0.0)
     mass: str = "consistent"
     solver: str = "auto"
     tol: float = 1e-10
+    kinematics: str = "linear"
+    load_steps: int = 10
+    newton_tol: float = 1e-9
     initial_velocity: Callable | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -193,6 +206,10 @@ class ElasticBody:
         _one_of(f"{self.name}.mass", self.mass, ("consistent", "lumped"))
         _one_of(f"{self.name}.solver", self.solver, ("auto", "direct", "amg"))
         _positive(f"{self.name}.tol", self.tol)
+        _one_of(f"{self.name}.kinematics", self.kinematics, ("linear", "nonlinear"))
+        _positive(f"{self.name}.newton_tol", self.newton_tol)
+        if not isinstance(self.load_steps, int) or self.load_steps < 1:
+            _fail(f"{self.name}.load_steps", self.load_steps, "must be an integer >= 1")
         _vector(f"{self.name}.rayleigh", self.rayleigh, 2)
         if min(self.rayleigh) < 0:
             _fail(f"{self.name}.rayleigh", self.rayleigh, "damping coefficients must be >= 0")
@@ -207,7 +224,7 @@ class ElasticBody:
     def facet_names(self) -> set[str]:
         """Every facet group this body refers to."""
         return {*self.clamped, *self.simply_supported, *self.symmetry, *self.wetted,
-                *(f for f, _ in self.pressure)}
+                *(f for f, _ in self.pressure), *(f for f, _ in self.traction)}
 
 
 @dataclass(frozen=True)

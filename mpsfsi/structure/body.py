@@ -9,7 +9,7 @@ import skfem
 
 from mpsfsi.errors import DivergenceError
 from mpsfsi.scene import BoxMesh, ElasticBody
-from mpsfsi.structure import elasticity
+from mpsfsi.structure import elasticity, nonlinear
 from mpsfsi.structure.mesh import load_mesh, mesh_box
 from mpsfsi.structure.newmark import Newmark
 from mpsfsi.structure.solvers import make_solver, rigid_body_modes
@@ -54,6 +54,11 @@ class ElasticStructure:
         for name, p in body.pressure:
             fb = elasticity.facet_basis(self.basis, mesh.boundaries[name], body.element)
             self.f_pressure += elasticity.pressure_load(fb, p)
+        for name, t in body.traction:
+            fb = elasticity.facet_basis(self.basis, mesh.boundaries[name], body.element)
+            self.f_pressure += elasticity.traction_load(fb, t)
+        self.svk = (nonlinear.SaintVenantKirchhoff(self.basis, *mat.lame)
+                    if body.kinematics == "nonlinear" else None)
         self.fixed = fixed_dofs(self.basis, body)
         self.free = np.setdiff1d(np.arange(self.basis.N), self.fixed)
         self.u = np.zeros(self.basis.N)
@@ -105,15 +110,45 @@ class ElasticStructure:
 
     # --- solves --------------------------------------------------------------
     def solve_static(self, f: np.ndarray | None = None) -> np.ndarray:
-        """Solve K u = f (default: the constant external load) and store u, m."""
+        """Solve K u = f (default: the constant external load) and store u, m.
+
+        With ``kinematics='nonlinear'`` the load is applied in ``body.load_steps``
+        equal increments, each solved by Newton's method (f_int(u) = f).
+        """
         f = self.f_ext if f is None else f
-        solver = self._solver(self._restrict(self.K), dynamic=False)
         t0 = time.perf_counter()
-        self.u = np.zeros(self.basis.N)
-        self.u[self.free] = solver.solve(f[self.free])
+        if self.body.kinematics == "linear":
+            solver = self._solver(self._restrict(self.K), dynamic=False)
+            self.u = np.zeros(self.basis.N)
+            self.u[self.free] = solver.solve(f[self.free])
+            self.iterations.append(solver.iterations)
+        else:
+            fr = self.free
+            x = self.u[fr].copy()
+            for i in range(1, self.body.load_steps + 1):
+                fi = f[fr] * i / self.body.load_steps
+                x, its = nonlinear.newton(
+                    lambda y: self._f_int(y)[fr] - fi, lambda y: self._tangent(y),
+                    lambda A, b: self._solver(A, dynamic=False).solve(b), x,
+                    np.linalg.norm(fi), self.body.newton_tol, 50, f"{self.body.name}, load step {i}")
+                self.iterations.append(its)
+            self.u[fr] = x
         self.timings["solve"] += time.perf_counter() - t0
-        self.iterations.append(solver.iterations)
         return self.u
+
+    def _full(self, x: np.ndarray) -> np.ndarray:
+        u = np.zeros(self.basis.N)
+        u[self.free] = x
+        return u
+
+    def _f_int(self, x: np.ndarray) -> np.ndarray:
+        """Internal force at free-DOF displacement ``x`` (all DOFs), N."""
+        if self.body.kinematics == "linear":
+            return self.K @ self._full(x)
+        return self.svk.internal_force(self._full(x))
+
+    def _tangent(self, x: np.ndarray):
+        return self._restrict(self.svk.tangent(self._full(x)))
 
     def start(self, dt: float, f: np.ndarray | None = None) -> None:
         """Prepare Newmark with step ``dt`` (s): build K_eff's solver and a_0."""
@@ -134,9 +169,12 @@ class ElasticStructure:
         fr = self.free
         u0, v0 = self.u[fr].copy(), self.v[fr].copy()
         t0 = time.perf_counter()
-        u, v, a = self.integrator.step(u0, v0, self.a[fr], f[fr])
+        if self.body.kinematics == "linear":
+            u, v, a = self.integrator.step(u0, v0, self.a[fr], f[fr])
+            self.iterations.append(self.integrator.solver.iterations)
+        else:
+            u, v, a = self._newton_newmark(u0, v0, self.a[fr], f[fr])
         self.timings["solve"] += time.perf_counter() - t0
-        self.iterations.append(self.integrator.solver.iterations)
         if not np.all(np.isfinite(u)):
             raise DivergenceError(f"{self.body.name}: displacement became non-finite at step "
                                   f"{self.n_steps + 1} (t = {self.time + self.dt:.6g} s); reduce dt")
@@ -150,6 +188,33 @@ class ElasticStructure:
         self.time += self.dt
         self.n_steps += 1
 
+    def _newton_newmark(self, u0, v0, a0_, f):
+        """One Newmark step (Eqs 14-19) of M a + C v + f_int(u) = f by Newton's method
+        on u_{n+1}; the Jacobian is K_T(u) + a0 M + a1 C."""
+        nm = self.integrator
+        a0, a1, a2, a3, a4, a5, a6, a7 = nm.coef.a
+
+        def state(u):
+            acc = a0 * (u - u0) - a2 * v0 - a3 * a0_
+            return acc, v0 + a6 * a0_ + a7 * acc
+
+        def residual(u):
+            acc, vel = state(u)
+            return nm.M @ acc + nm.damping(vel) + self._f_int(u)[self.free] - f
+
+        def jacobian(u):
+            J = self._tangent(u) + a0 * nm.M
+            return J + a1 * nm.C if nm.C is not None else J
+
+        guess = u0 + nm.coef.dt * v0 + 0.5 * nm.coef.dt**2 * a0_
+        scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), 1e-30)
+        u, its = nonlinear.newton(residual, jacobian, lambda A, b: self._solver(A, dynamic=False).solve(b),
+                                  guess, scale, self.body.newton_tol, 30,
+                                  f"{self.body.name}, step {self.n_steps + 1}")
+        self.iterations.append(its)
+        acc, vel = state(u)
+        return u, vel, acc
+
     # --- observables ---------------------------------------------------------
     def energies(self) -> dict[str, float]:
         """Energies of Eq 32 and the balance, J.
@@ -159,7 +224,10 @@ class ElasticStructure:
         ``total = kinetic + strain + gravity - work + dissipated`` is conserved.
         """
         ke = 0.5 * float(self.v @ (self.M @ self.v))
-        se = 0.5 * float(self.u @ (self.K @ self.u))
+        if self.body.kinematics == "linear":
+            se = 0.5 * float(self.u @ (self.K @ self.u))
+        else:
+            se = self.svk.strain_energy(self.u)
         gp = -float(self.f_gravity @ self.u)
         return {"kinetic": ke, "strain": se, "gravity": gp, "work": self.work,
                 "dissipated": self.dissipated, "total": ke + se + gp - self.work + self.dissipated}

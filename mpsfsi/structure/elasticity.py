@@ -115,6 +115,17 @@ def pressure_load(fbasis: skfem.FacetBasis, p) -> np.ndarray:
     return form.assemble(fbasis, p=pq)
 
 
+def traction_load(fbasis: skfem.FacetBasis, t) -> np.ndarray:
+    """Consistent load of a uniform traction vector ``t`` (Pa), N."""
+    t = np.asarray(t, dtype=float)
+
+    @LinearForm
+    def form(v, _):
+        return t[0] * v[0] + t[1] * v[1] + t[2] * v[2]
+
+    return form.assemble(fbasis)
+
+
 def von_mises(basis: skfem.CellBasis, u: np.ndarray, material: Material) -> np.ndarray:
     """Von Mises stress at the mesh vertices (mean of the elements around each), Pa."""
     lam, mu = material.lame

@@ -1,0 +1,109 @@
+"""Geometrically nonlinear elasticity: total Lagrangian St Venant-Kirchhoff.
+
+With F = I + grad u, the Green-Lagrange strain E = (F^T F - I) / 2 and the second
+Piola-Kirchhoff stress S = lambda tr(E) I + 2 mu E, the internal force and its
+tangent (on the reference configuration) are
+
+    f_int(u) . v = int (F S) : grad v dV
+    K_T(u)[du, v] = int C : sym(F^T grad du) : sym(F^T grad v) + S : (grad du^T grad v) dV.
+
+Large rotations are exact; strains must stay small (the material law is linear
+in E). Loads are dead loads (fixed direction and magnitude). Element integrals
+are evaluated with NumPy contractions over the scalar shape-function gradients
+(the three displacement components share one scalar basis), which is ~100x faster
+than a vector-valued scikit-fem form on 27-node hexahedra.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import skfem
+
+from mpsfsi.errors import DivergenceError
+
+
+class SaintVenantKirchhoff:
+    """Internal force, tangent and strain energy of a vector ``basis``, Pa material (lam, mu)."""
+
+    def __init__(self, basis: skfem.CellBasis, lam: float, mu: float):
+        sb = skfem.CellBasis(basis.mesh, basis.elem.elem, quadrature=basis.quadrature)
+        self.G = np.stack([phi[0].grad for phi in sb.basis])  # (n_loc, 3, n_el, n_q)
+        self.dx = sb.dx  # (n_el, n_q), m3 per quadrature point
+        self.scalar_dofs = sb.element_dofs  # (n_loc, n_el)
+        self.vdofs = 3 * self.scalar_dofs[:, None, :] + np.arange(3)[None, :, None]  # (n_loc, 3, n_el)
+        comps = basis.split_indices()
+        if not all(np.array_equal(comps[c], 3 * np.arange(sb.N) + c) for c in range(3)):
+            raise RuntimeError("vector DOFs are not interleaved as expected")
+        self.N = basis.N
+        self.lam, self.mu = lam, mu
+
+    def _stress(self, u):
+        H = np.einsum("ace,akeq->ckeq", u[self.vdofs], self.G)  # grad u
+        F = H + np.eye(3)[:, :, None, None]
+        E = 0.5 * (np.einsum("ckeq,cleq->kleq", F, F) - np.eye(3)[:, :, None, None])
+        trE = E[0, 0] + E[1, 1] + E[2, 2]
+        S = 2.0 * self.mu * E + self.lam * trE * np.eye(3)[:, :, None, None]
+        return F, E, S
+
+    def internal_force(self, u: np.ndarray) -> np.ndarray:
+        """f_int(u), N."""
+        F, _, S = self._stress(u)
+        P = np.einsum("cieq,ikeq->ckeq", F, S)  # first Piola-Kirchhoff stress
+        fe = np.einsum("akeq,ckeq,eq->ace", self.G, P, self.dx)
+        return np.bincount(self.vdofs.ravel(), weights=fe.ravel(), minlength=self.N)
+
+    def tangent(self, u: np.ndarray) -> sp.csr_matrix:
+        """Consistent tangent K_T(u), N/m."""
+        F, _, S = self._stress(u)
+        lam, mu = self.lam, self.mu
+        # B[a, c, i, j] = sym(F^T grad(phi_a e_c))_ij = (F_ci g_aj + F_cj g_ai) / 2
+        FG = np.einsum("cieq,ajeq->acijeq", F, self.G)
+        B = 0.5 * (FG + FG.transpose(0, 1, 3, 2, 4, 5))
+        trB = np.einsum("aciieq->aceq", B)
+        mat = (2 * mu * np.einsum("acijeq,bdijeq,eq->acbde", B, B, self.dx)
+               + lam * np.einsum("aceq,bdeq,eq->acbde", trB, trB, self.dx))
+        geo = np.einsum("akeq,kleq,bleq,eq->abe", self.G, S, self.G, self.dx)
+        Ke = mat + np.einsum("abe,cd->acbde", geo, np.eye(3))
+        n = self.vdofs.shape[0] * 3
+        rows = np.broadcast_to(self.vdofs.reshape(n, 1, -1), (n, n, self.vdofs.shape[2]))
+        cols = np.broadcast_to(self.vdofs.reshape(1, n, -1), (n, n, self.vdofs.shape[2]))
+        return sp.csr_matrix((Ke.reshape(n, n, -1).ravel(), (rows.ravel(), cols.ravel())), shape=(self.N, self.N))
+
+    def strain_energy(self, u: np.ndarray) -> float:
+        """int (lambda/2 tr(E)^2 + mu E : E) dV, J."""
+        _, E, _ = self._stress(u)
+        trE = E[0, 0] + E[1, 1] + E[2, 2]
+        return float(np.sum((0.5 * self.lam * trE**2 + self.mu * np.einsum("kleq,kleq->eq", E, E)) * self.dx))
+
+
+def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, maxiter: int, what: str):
+    """Newton's method for residual(x) = 0 on the free DOFs.
+
+    Parameters
+    ----------
+    residual, jacobian : callable
+        ``residual(x) -> r`` and ``jacobian(x) -> sparse matrix``.
+    solve : callable
+        ``solve(A, b) -> x``.
+    scale : float
+        Convergence when |r| <= tol * scale (a force norm, N).
+    what : str
+        Named in the error when Newton fails.
+
+    Returns
+    -------
+    x : ndarray
+    iterations : int
+    """
+    x = x0.copy()
+    for it in range(maxiter + 1):
+        r = residual(x)
+        if not np.all(np.isfinite(r)):
+            break
+        if np.linalg.norm(r) <= tol * scale:
+            return x, it
+        if it < maxiter:
+            x = x - solve(jacobian(x), r)
+    raise DivergenceError(f"{what}: Newton did not converge in {maxiter} iterations (residual "
+                          f"{np.linalg.norm(r):.3e} N > {tol:.1e} x {scale:.3e} N); use more load steps "
+                          "or a smaller dt")
