@@ -5,8 +5,9 @@ clamped at x = 0, carries a vertical dead load P on its free end, with
 P L^2 / (E I) = ``load`` (I = b h^3 / 12). Observables at the tip against the
 classical elastica (Bisshopp & Drucker 1945): vertical deflection, horizontal
 shortening (both / L) and rotation of the end section. The linear model
-(``--set kinematics=linear``) gives the Euler-Bernoulli P L^3 / (3 E I) instead
-and no shortening.
+(``--set kinematics=linear``) is compared with Euler-Bernoulli instead: deflection
+P L^3 / (3 E I), no shortening, end slope P L^2 / (2 E I) (the rotation is measured
+as the angle of the deformed end section, so its reference is the arctangent).
 """
 from __future__ import annotations
 
@@ -52,8 +53,8 @@ def metrics(result, p: dict) -> dict[str, Metric]:
     pr = {k: float(v[-1]) for k, v in result.probes.items()}
     L, h = p["L"], p["h"]
     ref = ELASTICA.get(float(p["load"]))
-    if p["kinematics"] == "linear":  # Euler-Bernoulli reference for the linear model
-        ref = (p["load"] / 3.0, 0.0, p["load"] / 2.0)
+    if p["kinematics"] == "linear":  # Euler-Bernoulli: w = P L^3 / 3EI, slope P L^2 / 2EI
+        ref = (p["load"] / 3.0, 0.0, float(np.arctan(p["load"] / 2.0)))
     dx = pr["top_ux"] - pr["bottom_ux"]
     dy = h + pr["top_uy"] - pr["bottom_uy"]
     rotation = float(np.arctan2(dx, dy))

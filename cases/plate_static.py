@@ -65,4 +65,5 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "center_deflection": Metric(w, kirchhoff, "m"),
         "center_deflection_vs_mindlin": Metric(w, mindlin, "m"),
         "solve_time": Metric(solve, None, "s"),
+        "dt_s_estimate": Metric(result.model.structures["plate"].stable_dt(), None, "s"),
     }

@@ -70,4 +70,5 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "omega_22": Metric(omega, omega_theory(p), "rad/s"),
         "energy_drift": Metric(relative_drift(result.energies["plate_total"]), None, "1"),
         "time_per_step": Metric(result.timings["plate"]["solve"] / max(result.steps, 1), None, "s"),
+        "dt_s_estimate": Metric(result.model.structures["plate"].stable_dt(), None, "s"),
     }

@@ -207,7 +207,8 @@ class ElasticStructure:
             return J + a1 * nm.C if nm.C is not None else J
 
         guess = u0 + nm.coef.dt * v0 + 0.5 * nm.coef.dt**2 * a0_
-        scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), 1e-30)
+        # force scales of the step: load, inertia, and the force stopping v_n within dt
+        scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), np.linalg.norm(nm.M @ (a2 * v0)), 1e-30)
         u, its = nonlinear.newton(residual, jacobian, lambda A, b: self._solver(A, dynamic=False).solve(b),
                                   guess, scale, self.body.newton_tol, 30,
                                   f"{self.body.name}, step {self.n_steps + 1}")

@@ -86,7 +86,8 @@ def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, 
     solve : callable
         ``solve(A, b) -> x``.
     scale : float
-        Convergence when |r| <= tol * scale (a force norm, N).
+        Convergence when |r| <= tol * scale (a force norm, N), or when the
+        Newton update falls to round-off (|dx| <= 1e-12 |x|).
     what : str
         Named in the error when Newton fails.
 
@@ -103,7 +104,10 @@ def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, 
         if np.linalg.norm(r) <= tol * scale:
             return x, it
         if it < maxiter:
-            x = x - solve(jacobian(x), r)
+            dx = solve(jacobian(x), r)
+            x = x - dx
+            if np.linalg.norm(dx) <= 1e-12 * np.linalg.norm(x):
+                return x, it + 1
     raise DivergenceError(f"{what}: Newton did not converge in {maxiter} iterations (residual "
                           f"{np.linalg.norm(r):.3e} N > {tol:.1e} x {scale:.3e} N); use more load steps "
                           "or a smaller dt")

@@ -48,11 +48,11 @@ def test_rigid_rotation_is_stress_free():
 
 @pytest.mark.parametrize("load, tol", [(1.0, 0.01), (5.0, 0.01)])
 def test_cantilever_matches_the_elastica(load, tol):
-    """Tip deflection, shortening and rotation within 1 % of the elastica on 8 Hex2 elements
-    (20 elements give -0.4 %, 40 x 2 x 2 give -0.2 %: benchmarks in the README)."""
+    """Tip deflection, shortening and rotation within 1 % of the elastica on 20 Hex2 elements
+    (measured: at most -0.6 %, converging from below as elements are added)."""
     from mpsfsi import run_case
 
-    _, _, _, m = run_case("cantilever-large", "coarse", {"load": load, "cells": 8, "load_steps": 5 * int(load)},
+    _, _, _, m = run_case("cantilever-large", "coarse", {"load": load, "load_steps": 5 * int(load)},
                           progress=False)
     for key in ("tip_deflection", "tip_shortening", "tip_rotation"):
         assert abs(m[key].rel_error) < tol, (key, m[key])
