@@ -6,6 +6,7 @@ CASES = {
     "hydrostatic-tank": "hydrostatic_tank",
     "dambreak": "dambreak",
     "hydrostatic-plate": "hydrostatic_plate",
+    "forced-plate": "forced_plate",
     "cantilever-large": "cantilever_large",
 }
 """Case name (as on the command line) -> module in this package."""

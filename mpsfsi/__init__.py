@@ -2,12 +2,14 @@
 
 Public API::
 
-    from mpsfsi import build_scene, simulate, run_case
+    from mpsfsi import build_scene, load, simulate, run_case
     scene = build_scene("plate-static", "coarse", grid=0.02)
     result = simulate(scene)
     result.probes["center_uy"]
+    run = load("runs/plate-static-coarse")   # a finished run folder read back
 """
 from mpsfsi.case import Metric, load_case, run_case
+from mpsfsi.io.run_folder import load
 from mpsfsi.runner import Result, simulate
 from mpsfsi.scene import (BoxMesh, ElasticBody, Material, MeshFile, PointProbe, Scene,
                           load_scene)
@@ -24,4 +26,4 @@ def build_scene(case: str, preset: str | None = None, **overrides) -> Scene:
 
 
 __all__ = ["BoxMesh", "ElasticBody", "Material", "MeshFile", "Metric", "PointProbe", "Result",
-           "Scene", "build_scene", "load_case", "load_scene", "run_case", "simulate"]
+           "Scene", "build_scene", "load", "load_case", "load_scene", "run_case", "simulate"]

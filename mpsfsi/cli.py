@@ -1,4 +1,9 @@
-"""Command line: ``mpsfsi list`` and ``mpsfsi run [CASE] [--preset P] [--out DIR] [--set k=v ...]``."""
+"""Command line: ``mpsfsi list`` and ``mpsfsi run [CASE] [--preset P] [--out DIR] [--set k=v ...]``.
+
+A run checkpoints its state (``--checkpoint-every SECONDS``, at its end and on
+Ctrl-C, which exits with status 130); ``mpsfsi run --resume DIR`` continues the run
+in DIR from its latest checkpoint, with the case and parameters stored there.
+"""
 from __future__ import annotations
 
 import argparse
@@ -28,22 +33,59 @@ def cmd_list(_args) -> int:
     return 0
 
 
-def cmd_run(args) -> int:
-    from mpsfsi.io.summary import write_probes, write_summary
-    from mpsfsi.runner import simulate
-
-    name = args.case or cases.DEFAULT_CASE
-    module = load_case(name)
-    preset, params = resolve_params(module.PRESETS, args.preset, _parse_sets(args.set))
-    scene = module.scene(params)  # validates everything before anything is written
-    out = Path(args.out) if args.out else Path("runs") / f"{name}-{preset}"
+def _output_folder(out: Path) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if not os.access(out, os.W_OK):
             raise PermissionError(f"{out} is not writable")
     except OSError as err:
         raise ValueError(f"--out {str(out)!r}: cannot write there ({err}); choose another folder") from None
-    result = simulate(scene, progress=not args.no_progress, out=out)
+    return out
+
+
+def _resumed_run(args) -> tuple[str, str, dict, Path]:
+    """Case, preset, parameters and folder of the run ``--resume`` names."""
+    from mpsfsi.io.checkpoint import latest_checkpoint, read_header
+
+    folder = Path(args.resume)
+    latest = latest_checkpoint(folder) if folder.is_dir() else None
+    if latest is None:
+        raise ValueError(f"--resume {str(folder)!r}: no checkpoint (checkpoint_*.pkl) in that folder; "
+                         "nothing to resume")
+    meta = read_header(latest)["meta"] or {}
+    if "case" not in meta:
+        raise ValueError(f"--resume {str(folder)!r}: {latest.name} was not written by 'mpsfsi run' "
+                         "(no case in it); resume it with mpsfsi.simulate(scene, resume=...)")
+    if args.case not in (None, meta["case"]):
+        raise ValueError(f"--resume {str(folder)!r}: the run there is of case {meta['case']!r}, not {args.case!r}")
+    if args.preset or args.set or (args.out and Path(args.out).resolve() != folder.resolve()):
+        raise ValueError(f"--resume {str(folder)!r}: the preset, parameters and output folder come from the "
+                         "checkpoint; drop --preset, --set and --out")
+    return meta["case"], meta["preset"], meta["params"], folder
+
+
+def cmd_run(args) -> int:
+    from mpsfsi.io.summary import write_probes, write_summary
+    from mpsfsi.runner import simulate
+
+    if args.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every {args.checkpoint_every:g}: must be >= 0 seconds (0: only at the end)")
+    if args.resume:
+        name, preset, params, out = _resumed_run(args)
+        module = load_case(name)
+    else:
+        name = args.case or cases.DEFAULT_CASE
+        module = load_case(name)
+        preset, params = resolve_params(module.PRESETS, args.preset, _parse_sets(args.set))
+        out = Path(args.out) if args.out else Path("runs") / f"{name}-{preset}"
+    scene = module.scene(params)  # validates everything before anything is written
+    _output_folder(out)
+    try:
+        result = simulate(scene, progress=not args.no_progress, out=out,
+                          checkpoint_every=args.checkpoint_every or None, resume=out if args.resume else None,
+                          meta={"case": name, "preset": preset, "params": params})
+    except KeyboardInterrupt:
+        return _interrupted(out)
     metrics = module.metrics(result, params)
     write_summary(out, name, preset, params, result, metrics)
     write_probes(out, result)
@@ -52,6 +94,20 @@ def cmd_run(args) -> int:
         err = f"  ({100 * m.rel_error:+.3f} % vs {m.reference:.6g})" if m.rel_error is not None else ""
         print(f"  {key:34s} {m.value:.6g} {m.unit}{err}")
     return 0
+
+
+def _interrupted(out: Path) -> int:
+    """Say where an interrupted run stands and how to go on; the exit status of SIGINT."""
+    from mpsfsi.io.checkpoint import latest_checkpoint, read_header
+
+    latest = latest_checkpoint(out)
+    if latest is None:
+        print(f"mpsfsi: interrupted before any checkpoint was written in {out}", file=sys.stderr)
+    else:
+        t = read_header(latest)["time"]
+        print(f"mpsfsi: interrupted; the latest checkpoint {latest} is at t = {t:.6g} s\n"
+              f"  continue with: mpsfsi run --resume {out}", file=sys.stderr)
+    return 130
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,6 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a parameter, e.g. --set element=Hex2")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    run.add_argument("--checkpoint-every", type=float, default=600.0, metavar="SECONDS",
+                     help="wall-clock seconds between checkpoints (default 600; 0: only at the end and on Ctrl-C)")
+    run.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     run.set_defaults(func=cmd_run)
     args = parser.parse_args(argv)
     if args.command is None:

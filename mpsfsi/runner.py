@@ -2,7 +2,11 @@
 (Fig 3); probes and energies are recorded as arrays, frames written for ParaView."""
 from __future__ import annotations
 
+import signal
+import sys
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -10,8 +14,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from mpsfsi.errors import DivergenceError
+from mpsfsi.io.summary import is_energy
 from mpsfsi.model import Model, build
-from mpsfsi.scene import FrontProbe, HeightProbe, PointProbe, PressureProbe, Scene
+from mpsfsi.scene import FrontProbe, HeightProbe, InterfaceProbe, PointProbe, PressureProbe, Scene
 
 
 @dataclass
@@ -52,6 +57,16 @@ class Result:
         return {**self.model.sizes, "steps": self.steps}
 
 
+def _interface_probe(model: Model, probe):
+    """The interface of an :class:`InterfaceProbe` and its wall particle nearest to the point."""
+    from mpsfsi.coupling.interface import Interface
+
+    s = model.structures[probe.body]
+    itf = Interface(s, model.scene.body(probe.body).wetted, probe.l0, transfer=probe.transfer)
+    nearest = int(np.argmin(np.linalg.norm(itf.X[itf.wall] - np.asarray(probe.point), axis=1)))
+    return itf, nearest
+
+
 class _Recorder:
     """Samples probes and energies into rows; writes VTU frames when given a folder."""
 
@@ -63,6 +78,8 @@ class _Recorder:
             if isinstance(probe, PointProbe):
                 s = model.structures[probe.body]
                 self.ops.append((probe, s.probe_matrix(np.reshape(probe.point, (3, 1)))))
+            elif isinstance(probe, InterfaceProbe):
+                self.ops.append((probe, _interface_probe(model, probe)))
             else:
                 self.ops.append((probe, None))
         self.writers = {}
@@ -73,8 +90,7 @@ class _Recorder:
             if model.fluid is not None:
                 self.writers["particles"] = SeriesWriter(out, "particles")
         self.loads: dict[str, np.ndarray] = {}
-        interval = model.scene.frame_interval
-        self.frame_due = _sampler(interval) if interval > 0 else (lambda t: False)
+        self.frame_due = _Sampler(model.scene.frame_interval)
 
     def record(self, t: float, final: bool = False) -> None:
         """Sample at time ``t``; a VTU frame too at the first and ``final`` samples and
@@ -86,6 +102,12 @@ class _Recorder:
             if isinstance(probe, PointProbe):
                 ux, uy, uz = P @ m.structures[probe.body].u
                 row.update({f"{probe.name}_ux": ux, f"{probe.name}_uy": uy, f"{probe.name}_uz": uz})
+            elif isinstance(probe, InterfaceProbe):
+                itf, nearest = P
+                w = itf.displacement()[itf.wall]
+                fe = (itf.P @ itf.structure.u).reshape(3, -1).T[itf.wall]
+                row.update({f"{probe.name}_u{c}": w[nearest, i] for i, c in enumerate("xyz")})
+                row[f"{probe.name}_coincidence"] = float(np.max(np.linalg.norm(w - fe, axis=1)))
             elif isinstance(probe, PressureProbe):
                 from mpsfsi.fluid import pressure_at
 
@@ -113,7 +135,8 @@ class _Recorder:
             system += row["fluid_kinetic"] + row["fluid_potential"]
             row["system_total"] = system
         self.rows.append(row)
-        if self.writers and (len(self.rows) == 1 or final or self.frame_due(t)):
+        periodic = self.frame_due.interval > 0 and self.frame_due(t)
+        if self.writers and (len(self.rows) == 1 or final or periodic):
             self._frames(t)
 
     def _frames(self, t: float) -> None:
@@ -128,14 +151,21 @@ class _Recorder:
                 "kind": p.kind, "pressure": p.p, "velocity": p.v,
                 "number_density": f.number_density, "free_surface": f.free_surface}))
 
+    def state(self) -> dict:
+        """Rows, frames written and frame schedule, for a checkpoint."""
+        return {"rows": [dict(r) for r in self.rows], "next_frame": self.frame_due.next,
+                "frames": {name: list(w.frames) for name, w in self.writers.items()}}
+
+    def restore(self, state: dict) -> None:
+        self.rows = [dict(r) for r in state["rows"]]
+        self.frame_due.next = state["next_frame"]
+        for name, frames in state["frames"].items():
+            if name in self.writers:
+                self.writers[name].frames = list(frames)
+
     def columns(self, keep) -> dict:
         keys = [k for k in self.rows[0] if k != "t" and keep(k)]
         return {k: np.array([r.get(k, np.nan) for r in self.rows]) for k in keys}
-
-
-def _is_energy(key: str) -> bool:
-    return key.startswith(("fluid_kinetic", "fluid_potential", "system_total")) or key.rsplit("_", 1)[-1] in (
-        "kinetic", "strain", "gravity", "work", "dissipated", "total")
 
 
 class _Coupled:
@@ -176,7 +206,26 @@ class _Coupled:
         return out
 
 
-def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None) -> Result:
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run at the end of a step, after a checkpoint was written.
+
+    Attributes
+    ----------
+    checkpoint : Path
+        The checkpoint to resume from (``simulate(..., resume=checkpoint)``).
+    time : float, s
+        The physical time the run reached.
+    """
+
+    def __init__(self, checkpoint: Path, time: float):
+        super().__init__(f"interrupted at t = {time:.6g} s; state saved in {checkpoint}")
+        self.checkpoint = checkpoint
+        self.time = time
+
+
+def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
+             checkpoint_every: float | None = 600.0, resume: str | Path | None = None,
+             meta: dict | None = None) -> Result:
     """Build and run ``scene``.
 
     Parameters
@@ -185,87 +234,238 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None)
     progress : bool
         Show a tqdm bar over physical time.
     out : path-like, optional
-        Folder for VTU/PVD frames at every output interval (none when omitted).
+        Folder (created if missing) for VTU/PVD frames at every output interval and
+        for the checkpoints of a dynamic run (neither when omitted).
+    checkpoint_every : float or None, s
+        Wall-clock time between checkpoints (written to ``out`` at the end of the
+        step that passes it; 0: after every step); None for none but the final one.
+        A dynamic run with ``out`` also writes a checkpoint at its end and, on
+        Ctrl-C, finishes its step, writes one and raises :class:`Interrupted` (a
+        second Ctrl-C stops at once). The last two are kept; a run that does not
+        resume first deletes those of an earlier run in ``out``.
+    resume : path-like, optional
+        A checkpoint, or a run folder (its latest checkpoint), to continue a dynamic
+        run from; ``scene`` must be the scene of that run. The result is that of
+        the whole run.
+    meta : dict, optional
+        Stored in the checkpoints' header (``mpsfsi run`` stores the case, preset and
+        parameters, to rebuild the scene on resume).
 
     Raises
     ------
     DivergenceError
         When a solve fails or a field becomes non-finite (the message names the step).
     ValueError
-        When the fluid's CFL limit is below a coupled scene's fixed time step.
+        When the fluid's CFL limit is below a coupled scene's fixed time step, or
+        ``resume`` has no checkpoint or one of another scene.
+    Interrupted
+        On Ctrl-C during the time loop of a run with ``out``.
     """
     t0 = time.perf_counter()
     model = build(scene)
-    rec = _Recorder(model, Path(out) if out is not None else None)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+    rec = _Recorder(model, out)
     if scene.analysis == "static":
         for s in model.structures.values():
             s.solve_static()
         rec.record(0.0, final=True)
-        steps = 0
-    elif model.fluid is None:
-        steps = _run_structures(model, rec, progress)
-    elif not model.interfaces:
-        steps = _run_fluid(model, rec, progress)
+        steps, wall_before = 0, 0.0
     else:
-        steps = _run_coupled(model, rec, progress)
-    is_energy = _is_energy
+        loop = _run_structures if model.fluid is None else _run_fluid if not model.interfaces else _run_coupled
+        run = _Run(model, rec, loop.__name__, out, checkpoint_every, meta, t0)
+        if resume is not None:
+            run.load(resume)
+        elif out is not None:
+            from mpsfsi.io.checkpoint import clear_checkpoints
+
+            clear_checkpoints(out)
+        with run.interruptible():
+            steps = loop(run, progress)
+        run.checkpoint()
+        wall_before = run.wall_before
     timings = {name: dict(s.timings) for name, s in model.structures.items()}
     if model.fluid is not None:
         timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
     return Result(scene, model, np.array([r["t"] for r in rec.rows]), rec.columns(lambda k: not is_energy(k)),
-                  rec.columns(is_energy), time.perf_counter() - t0, steps, timings)
+                  rec.columns(is_energy), wall_before + time.perf_counter() - t0, steps, timings)
 
 
-def _sampler(interval: float):
+class _Sampler:
     """``due(t)`` is True once per ``interval`` (every call when interval is 0)."""
-    state = {"next": interval}
 
-    def due(t: float) -> bool:
-        if interval <= 0:
+    def __init__(self, interval: float):
+        self.interval = interval
+        self.next = interval
+
+    def __call__(self, t: float) -> bool:
+        if self.interval <= 0:
             return True
-        if t >= state["next"] - 1e-12:
-            state["next"] += interval * max(1, np.floor((t - state["next"]) / interval) + 1)
+        if t >= self.next - 1e-12:
+            self.next += self.interval * max(1, np.floor((t - self.next) / self.interval) + 1)
             return True
         return False
 
-    return due
+
+class _Run:
+    """What the three time loops share: the loop position, sampling, checkpoints and Ctrl-C.
+
+    A loop does its setup (``start(dt)`` of the structures), calls :meth:`begin`
+    (restores a checkpoint's state, or records t = 0), resumes from
+    :attr:`position` and calls :meth:`end_of_step` after each step or cycle.
+    """
+
+    def __init__(self, model: Model, rec: _Recorder, loop: str, out, every: float | None, meta, t0: float):
+        self.model, self.rec, self.loop = model, rec, loop
+        self.out = Path(out) if out is not None else None
+        self.every, self.meta, self.t0 = every, meta, t0
+        self.position = 0        # steps (coupling cycles) done
+        self.due = _Sampler(model.scene.output_interval)
+        self.amg_matrix = None   # the PPE matrix the fluid's AMG hierarchy was built from
+        self.wall_before = 0.0   # wall time of the earlier sessions of a resumed run, s
+        self.interrupted = False
+        self._saved = None
+        self._last_checkpoint = time.monotonic()
+
+    # --- the loop's side --------------------------------------------------------
+    def begin(self) -> None:
+        """Restore the state :meth:`load` read (after the loop's setup), or record t = 0."""
+        if self._saved is None:
+            self.rec.record(0.0)
+            return
+        from mpsfsi.io.checkpoint import restore_fluid, restore_structure
+
+        state, self._saved = self._saved, None
+        for name, s in self.model.structures.items():
+            restore_structure(s, state["structures"][name])
+        if self.model.fluid is not None:
+            self.amg_matrix = restore_fluid(self.model.fluid, state["fluid"])
+        for name, f in state["loads"].items():
+            self.rec.loads[name][:] = f
+        self.rec.restore(state["recorder"])
+        self.position, self.due.next = state["position"], state["next_sample"]
+
+    def fluid_step(self, dt: float) -> None:
+        """One fluid step, remembering the matrix of a rebuilt AMG hierarchy."""
+        f = self.model.fluid
+        if f.step(dt)["amg_rebuilt"]:
+            self.amg_matrix = f.ppe_system[0]
+
+    def end_of_step(self, t: float, last: bool) -> None:
+        """Sample at ``t`` when due (always at the ``last`` step); checkpoint when due or interrupted."""
+        self.position += 1
+        if self.due(t) or last:
+            self.rec.record(t, final=last)
+        if self.interrupted:
+            raise Interrupted(self.checkpoint(), t)
+        if self.every is not None and time.monotonic() - self._last_checkpoint >= self.every:
+            self.checkpoint()
+
+    # --- checkpoints --------------------------------------------------------------
+    def _header(self) -> dict:
+        from mpsfsi.io.summary import versions
+
+        m = self.model
+        t = m.fluid.time if m.fluid is not None else next(iter(m.structures.values())).time
+        return {"format": 1, "meta": self.meta, "loop": self.loop, "sizes": self.model.sizes,
+                "dt": self.model.scene.dt, "position": self.position, "time": t,
+                "wall_time": self.wall_before + time.perf_counter() - self.t0, "versions": versions()}
+
+    def checkpoint(self) -> Path | None:
+        """Write the state as the next checkpoint in ``out`` (none without ``out``)."""
+        if self.out is None:
+            return None
+        from mpsfsi.io.checkpoint import fluid_state, structure_state, write_checkpoint
+
+        m = self.model
+        state = {"structures": {name: structure_state(s) for name, s in m.structures.items()},
+                 "fluid": fluid_state(m.fluid, self.amg_matrix) if m.fluid is not None else None,
+                 "loads": {name: f.copy() for name, f in self.rec.loads.items()},
+                 "recorder": self.rec.state(), "position": self.position, "next_sample": self.due.next}
+        path = write_checkpoint(self.out, self._header(), state)
+        self._last_checkpoint = time.monotonic()
+        return path
+
+    def load(self, resume: str | Path) -> None:
+        """Read the checkpoint ``resume`` (a file, or a folder's latest) for :meth:`begin`."""
+        from mpsfsi.io.checkpoint import latest_checkpoint, read_checkpoint
+
+        path = Path(resume)
+        if path.is_dir():
+            found = latest_checkpoint(path)
+            if found is None:
+                raise ValueError(f"resume = {str(path)!r}: the folder has no checkpoint (checkpoint_*.pkl)")
+            path = found
+        elif not path.is_file():
+            raise ValueError(f"resume = {str(path)!r}: no such checkpoint")
+        header, self._saved = read_checkpoint(path)
+        mine = {"loop": self.loop, "sizes": self.model.sizes, "dt": self.model.scene.dt}
+        theirs = {k: header[k] for k in mine}
+        if theirs != mine:
+            raise ValueError(f"resume = {str(path)!r}: written by another scene ({theirs}, this one: {mine})")
+        self.wall_before = header["wall_time"]
+
+    @contextmanager
+    def interruptible(self):
+        """Within: a Ctrl-C sets :attr:`interrupted` (the step ends, then a checkpoint is written).
+
+        Only with ``out`` and in the main thread (elsewhere Ctrl-C behaves as usual);
+        a second Ctrl-C raises KeyboardInterrupt at once.
+        """
+        if self.out is None or threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum, frame):
+            self.interrupted = True
+            signal.signal(signal.SIGINT, previous)
+            print("\nmpsfsi: Ctrl-C: writing a checkpoint at the end of this step (Ctrl-C again to stop now)",
+                  file=sys.stderr)
+
+        previous = signal.signal(signal.SIGINT, handler)
+        if previous is None:  # a handler not installed from Python
+            previous = signal.default_int_handler
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
 
-def _run_structures(model: Model, rec: _Recorder, progress: bool) -> int:
+def _run_structures(run: _Run, progress: bool) -> int:
+    model = run.model
     scene = model.scene
     for s in model.structures.values():
         s.start(scene.dt)
     n_steps = int(round(scene.t_end / scene.dt))
-    due = _sampler(scene.output_interval)
-    rec.record(0.0)
-    for step in tqdm(range(1, n_steps + 1), disable=not progress, desc="time steps", unit="step"):
+    run.begin()
+    for step in tqdm(range(run.position + 1, n_steps + 1), initial=run.position, total=n_steps,
+                     disable=not progress, desc="time steps", unit="step"):
         for s in model.structures.values():
             s.step()
-        if due(step * scene.dt) or step == n_steps:
-            rec.record(step * scene.dt, final=step == n_steps)
+        run.end_of_step(step * scene.dt, step == n_steps)
     return n_steps
 
 
-def _run_fluid(model: Model, rec: _Recorder, progress: bool) -> int:
-    scene, f = model.scene, model.fluid
-    due = _sampler(scene.output_interval)
-    rec.record(0.0)
-    with tqdm(total=scene.t_end, disable=not progress, desc="physical time", unit="s",
+def _run_fluid(run: _Run, progress: bool) -> int:
+    scene, f = run.model.scene, run.model.fluid
+    run.begin()
+    with tqdm(total=scene.t_end, initial=f.time, disable=not progress, desc="physical time", unit="s",
               bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s [{elapsed}<{remaining}]") as bar:
         while f.time < scene.t_end - 1e-12:
             dt = min(f.stable_dt(), scene.dt, scene.t_end - f.time)
-            f.step(dt)
+            run.fluid_step(dt)
             bar.update(dt)
-            if due(f.time) or f.time >= scene.t_end - 1e-12:
-                rec.record(f.time, final=f.time >= scene.t_end - 1e-12)
+            run.end_of_step(f.time, f.time >= scene.t_end - 1e-12)
     return f.n_steps
 
 
-def _run_coupled(model: Model, rec: _Recorder, progress: bool) -> int:
+def _run_coupled(run: _Run, progress: bool) -> int:
     """CSS (Fig 3a): k fluid steps with the interface moving at the velocity of t_n,
     then one structure step under the mean interface pressure of those k steps
     (``mode='fluid-substeps'``); or one fluid step then k structure steps
     (``'structure-substeps'``)."""
+    model = run.model
     scene, f = model.scene, model.fluid
     cfg = scene.coupling
     css = _Coupled(model)
@@ -273,14 +473,14 @@ def _run_coupled(model: Model, rec: _Recorder, progress: bool) -> int:
     dt_s = dt_f * cfg.k if cfg.mode == "fluid-substeps" else dt_f / cfg.k
     for s in model.structures.values():
         s.start(dt_s)
-    due = _sampler(scene.output_interval)
     n_cycles = int(round(scene.t_end / (dt_f * (cfg.k if cfg.mode == "fluid-substeps" else 1))))
     loads = {name: np.zeros(model.structures[name].basis.N) for name in model.interfaces}
-    rec.loads = loads
-    rec.record(0.0)
+    run.rec.loads = loads
+    run.begin()
     fluid_steps = cfg.k if cfg.mode == "fluid-substeps" else 1
     struct_steps = 1 if cfg.mode == "fluid-substeps" else cfg.k
-    for cycle in tqdm(range(1, n_cycles + 1), disable=not progress, desc="coupling cycles", unit="cycle"):
+    for cycle in tqdm(range(run.position + 1, n_cycles + 1), initial=run.position, total=n_cycles,
+                      disable=not progress, desc="coupling cycles", unit="cycle"):
         x, v = css.interface_state()
         p_sum = {name: 0.0 for name in model.interfaces}
         for j in range(fluid_steps):
@@ -289,7 +489,7 @@ def _run_coupled(model: Model, rec: _Recorder, progress: bool) -> int:
                 raise ValueError(f"scene.dt = {dt_f:g}: above the fluid's CFL limit {limit:.3g} s (Eq 20) at "
                                  f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
             f.set_moving(x[:, : f.params.dim] + j * dt_f * v[:, : f.params.dim], v[:, : f.params.dim])
-            f.step(dt_f)
+            run.fluid_step(dt_f)
             for name, p in css.wall_pressures().items():
                 p_sum[name] = p_sum[name] + p
         for name, itf in model.interfaces.items():
@@ -299,7 +499,5 @@ def _run_coupled(model: Model, rec: _Recorder, progress: bool) -> int:
                 s.step(s.f_ext + loads[name])
             if not np.all(np.isfinite(s.u)):
                 raise DivergenceError(f"{name}: structure diverged in coupling cycle {cycle}")
-        t = f.time
-        if due(t) or cycle == n_cycles:
-            rec.record(t, final=cycle == n_cycles)
+        run.end_of_step(f.time, cycle == n_cycles)
     return f.n_steps

@@ -349,7 +349,29 @@ class Coupling:
         _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
 
 
-Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe
+@dataclass(frozen=True)
+class InterfaceProbe:
+    """Interface particles of a body's wetted facets, driven by the structure (no fluid needed).
+
+    Columns ``NAME_ux, NAME_uy, NAME_uz``: displacement (m) of the wall-layer
+    particle nearest to ``point``; ``NAME_coincidence``: the largest distance (m)
+    between a wall-layer particle's displacement and the finite element
+    displacement at its host facet point (zero for the shape transfer).
+    """
+
+    name: str
+    body: str
+    l0: float
+    point: tuple[float, float, float]
+    transfer: str = "shape"
+
+    def __post_init__(self):
+        _positive(f"probe {self.name}.l0", self.l0)
+        _vector(f"probe {self.name}.point", self.point)
+        _one_of(f"probe {self.name}.transfer", self.transfer, ("shape", "kernel"))
+
+
+Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe | InterfaceProbe
 
 
 @dataclass(frozen=True)
@@ -408,7 +430,7 @@ class Scene:
             if getattr(self, name) < 0:
                 _fail(f"scene.{name}", getattr(self, name), "must be >= 0")
         for p in self.probes:
-            if isinstance(p, PointProbe):
+            if isinstance(p, (PointProbe, InterfaceProbe)):
                 _one_of(f"probe {p.name}.body", p.body, names)
             elif self.fluid is None:
                 _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")

@@ -52,12 +52,33 @@ def write_summary(out: Path, case: str, preset: str, params: dict, result, metri
     return path
 
 
+def is_energy(key: str) -> bool:
+    """Whether series ``key`` is an energy (``Result.energies``) rather than a probe (``Result.probes``)."""
+    return key.startswith(("fluid_kinetic", "fluid_potential", "system_total")) or key.rsplit("_", 1)[-1] in (
+        "kinetic", "strain", "gravity", "work", "dissipated", "total")
+
+
 def write_probes(out: Path, result) -> Path:
-    """Write ``out/probes.csv``: column ``t`` (s), then every probe and energy series."""
+    """Write ``out/probes.csv``: column ``t`` (s), then every probe and energy series.
+
+    Values are written as Python floats, whose ``repr`` is the shortest text that
+    reads back to the same double: :func:`read_probes` returns the arrays exactly.
+    """
     cols = {"t": result.t, **result.probes, **result.energies}
     path = Path(out) / "probes.csv"
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(list(cols))
-        w.writerows(np.column_stack(list(cols.values())).tolist())
+        w.writerows([repr(v) for v in row] for row in np.column_stack(list(cols.values())).tolist())
     return path
+
+
+def read_probes(path: str | Path) -> tuple[np.ndarray, dict, dict]:
+    """Read a ``probes.csv``: ``t`` (s) and the probe and energy series, split as in ``Result``."""
+    with Path(path).open(newline="") as fh:
+        header, *rows = list(csv.reader(fh))
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    cols = dict(zip(header, data.T.copy()))
+    t = cols.pop("t")
+    return (t, {k: v for k, v in cols.items() if not is_energy(k)},
+            {k: v for k, v in cols.items() if is_energy(k)})

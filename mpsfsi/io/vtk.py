@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from xml.etree import ElementTree
 from xml.sax.saxutils import quoteattr
 
 import meshio
@@ -38,12 +39,19 @@ class SeriesWriter:
         return self.folder / fname
 
     def _write_pvd(self) -> None:
-        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" part="0" file={quoteattr(f)}/>' for t, f in self.frames)
+        rows = "\n".join(f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(f)}/>' for t, f in self.frames)
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
                 f"{rows}\n  </Collection>\n</VTKFile>\n")
         tmp = self.folder / f".{self.name}.pvd.tmp"
         tmp.write_text(text)
         os.replace(tmp, self.folder / f"{self.name}.pvd")  # never a half-written index
+
+
+def read_pvd(path: str | Path) -> list[tuple[float, Path]]:
+    """The frames a PVD index lists: (time in s, path of the VTU file), in file order."""
+    path = Path(path)
+    return [(float(d.get("timestep")), path.parent / d.get("file"))
+            for d in ElementTree.parse(path).getroot().iter("DataSet")]
 
 
 def body_frame(structure) -> meshio.Mesh:

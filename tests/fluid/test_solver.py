@@ -10,8 +10,8 @@ from mpsfsi.fluid.seeding import box_tank, fluid_block
 from mpsfsi.fluid.solver import MPSParams, MPSSolver
 
 RHO_G = 1000 * 9.81
-FLOOR_2D, PROFILE_2D, FLOOR_3D = 0.05, 0.1, 0.1
-"""Measured hydrostatic errors (relative to rho g H) the tests allow, with margin for other machines."""
+FLOOR_2D, PROFILE_2D, FLOOR_3D = 0.01, 0.12, 0.06
+"""Allowed hydrostatic errors relative to rho g H (measured: floor -0.1 % 2D, -4.3 % 3D; profile RMS 8.7 % 2D)."""
 
 
 def tank_with_water(dim, l0, width, depth, height):
@@ -89,10 +89,10 @@ def test_hydrostatic_tank_2d():
     np.testing.assert_array_equal(state.kind, parts.kind)                      # original order kept
     # no fluid particle left the tank's inner box (walls sit l0/2 outside it)
     assert np.all((state.x[fluid] > 0) & (state.x[fluid] < [0.2, 0.3]))
-    # time-averaged floor pressure vs rho g H: measured within FLOOR_2D; the settling lattice's
+    # time-averaged floor pressure vs rho g H (measured -0.1 %); the settling lattice's
     # pressure noise averages out over the 0.3 s window
     assert floor == pytest.approx(1.0, abs=FLOOR_2D)
-    # instantaneous pressure noise of the settling lattice (measured ~PROFILE_2D of rho g H)
+    # RMS of the instantaneous pressure about rho g (H - y): the settling lattice's noise (measured 8.7 %)
     assert profile < PROFILE_2D
     assert water_height(state, 0.1, l0) == pytest.approx(depth, abs=l0)      # a settling of < 1 row
 
@@ -102,7 +102,7 @@ def test_hydrostatic_tank_3d():
     floor, profile, ke, solver, parts = settle(3, l0, 0.12, depth, 0.3)
     state = solver.particles
     assert state.n == parts.n and np.all(state.x[state.kind == FLUID, 1] > 0)
-    # six rows of water only: measured within FLOOR_3D of rho g H
+    # six rows of water only (measured -4.3 %): the surface rows are a large share of the depth
     assert floor == pytest.approx(1.0, abs=FLOOR_3D)
 
 

@@ -1,0 +1,171 @@
+"""Checkpoints: the whole dynamic state of a run, written atomically, the last two kept.
+
+A checkpoint file ``checkpoint_NNNNNN.pkl`` holds two pickles (protocol 5) of plain
+data (dicts, floats, NumPy arrays): a small header (what the run is and where it
+stands, cheap to read alone) and the state. Nothing compiled or factorised is
+stored: a resumed run rebuilds its model from the scene and overwrites the dynamic
+state with :func:`restore_structure` and :func:`restore_fluid`, which rebuild the
+neighbour lists and the PPE's AMG hierarchy from the inputs they were built from,
+so that the resumed run takes the same steps as an uninterrupted one: bitwise, but
+for the hierarchy, which PyAMG builds from the matrix's column indices as assembled
+and then sorts them in place: rebuilt from the sorted matrix, it differs by rounding
+(the PPE solutions then differ far below the PPE tolerance), unless the solver sorts
+the indices before the setup.
+
+The size of a fluid checkpoint is dominated by the PPE matrix the current AMG
+hierarchy was built from (about 270 entries per particle in 3D, 12 bytes each).
+"""
+from __future__ import annotations
+
+import os
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+KEEP = 2
+"""Checkpoints kept in a folder; older ones are deleted after each successful write."""
+
+_PATTERN = "checkpoint_*.pkl"
+
+
+def checkpoints(folder: str | Path) -> list[Path]:
+    """The checkpoint files in ``folder``, oldest first."""
+    return sorted(Path(folder).glob(_PATTERN))
+
+
+def latest_checkpoint(folder: str | Path) -> Path | None:
+    """The newest checkpoint in ``folder``, or None when it has none."""
+    found = checkpoints(folder)
+    return found[-1] if found else None
+
+
+def clear_checkpoints(folder: str | Path) -> None:
+    """Delete the checkpoints of an earlier run in ``folder``."""
+    for path in checkpoints(folder):
+        path.unlink()
+
+
+def write_checkpoint(folder: str | Path, header: dict, state: dict, keep: int = KEEP) -> Path:
+    """Write ``header`` and ``state`` as the next checkpoint of ``folder``; keep the newest ``keep``.
+
+    The file is written under a temporary name in the same folder, flushed to disk
+    and renamed over its final name (``os.replace``), so a crash at any moment leaves
+    the earlier checkpoints intact and never a half-written one under a final name.
+    """
+    folder = Path(folder)
+    latest = latest_checkpoint(folder)
+    number = int(latest.stem.rsplit("_", 1)[1]) + 1 if latest else 1
+    path = folder / f"checkpoint_{number:06d}.pkl"
+    tmp = folder / f".{path.name}.tmp"
+    try:
+        with tmp.open("wb") as fh:
+            pickle.dump(header, fh, protocol=5)
+            pickle.dump(state, fh, protocol=5)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    _fsync_folder(folder)
+    for old in checkpoints(folder)[:-keep]:
+        old.unlink()
+    return path
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX; a no-op where folders cannot be opened)."""
+    if hasattr(os, "O_DIRECTORY"):
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def read_header(path: str | Path) -> dict:
+    """The header of checkpoint ``path`` (without reading its state)."""
+    with Path(path).open("rb") as fh:
+        return pickle.load(fh)
+
+
+def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
+    """The header and the state of checkpoint ``path``."""
+    with Path(path).open("rb") as fh:
+        return pickle.load(fh), pickle.load(fh)
+
+
+# --- state of the sub-models ---------------------------------------------------
+
+_STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations")
+_FLUID_ARRAYS = ("_x", "_v", "_p", "_kind", "_order", "_surface", "_density")
+_PPE_FIELDS = ("builds", "_slot", "_uses", "_first_iterations", "_last_iterations", "_size")
+
+
+def structure_state(s) -> dict:
+    """The dynamic state of an :class:`~mpsfsi.structure.body.ElasticStructure` after ``start(dt)``."""
+    state = {name: _copy(getattr(s, name)) for name in _STRUCTURE_FIELDS}
+    state["timings"] = dict(s.timings)
+    return state
+
+
+def restore_structure(s, state: dict) -> None:
+    """Overwrite the dynamic state of ``s`` (call after ``s.start(dt)``, which resets ``a``).
+
+    Timings add up over the sessions of a run.
+    """
+    for name in _STRUCTURE_FIELDS:
+        setattr(s, name, _copy(state[name]))
+    for key, seconds in state["timings"].items():
+        s.timings[key] = s.timings.get(key, 0.0) + seconds
+
+
+def fluid_state(f, amg_matrix=None) -> dict:
+    """The dynamic state of an :class:`~mpsfsi.fluid.solver.MPSSolver`, in its internal (cell-sorted) order.
+
+    Parameters
+    ----------
+    f : MPSSolver
+    amg_matrix : scipy.sparse.csr_matrix, optional
+        The PPE matrix the solver's current AMG hierarchy was built from (the
+        hierarchy is reused for later steps, so a resumed run needs it).
+    """
+    ppe = f._ppe
+    return {
+        "arrays": {name: getattr(f, name).copy() for name in _FLUID_ARRAYS},
+        "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
+        "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
+        "ppe": {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS},
+        "amg_matrix": amg_matrix.copy() if amg_matrix is not None and ppe._M is not None else None,
+    }
+
+
+def restore_fluid(f, state: dict):
+    """Overwrite the dynamic state of ``f`` with ``state`` from :func:`fluid_state`.
+
+    The neighbour lists are rebuilt from the positions they were built at (the
+    build is deterministic: a stable sort by cell), and the AMG hierarchy from its
+    matrix. Returns that matrix (or None).
+    """
+    from mpsfsi.fluid import ppe
+
+    for name, a in state["arrays"].items():
+        setattr(f, name, a.copy())
+    f._index_kinds()
+    f.time, f.n_steps, f._steps_since_sort = state["time"], state["n_steps"], state["steps_since_sort"]
+    if state["list_positions"] is not None:
+        f._list.build(state["list_positions"])
+    f._list.builds = state["list_builds"]
+    for name, value in state["ppe"].items():
+        setattr(f._ppe, name, _copy(value))
+    A = state["amg_matrix"]
+    f._ppe._M = ppe._amg(A) if A is not None else None
+    return A
+
+
+def _copy(value):
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, list):
+        return list(value)
+    return value

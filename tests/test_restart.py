@@ -1,0 +1,192 @@
+"""Checkpoint and restart: an interrupted run, resumed, ends where an uninterrupted run ends.
+
+The interrupt is a real SIGINT raised inside a step (as Ctrl-C would be), so the
+run has to finish that step, checkpoint and stop; the resumed run rebuilds the
+model and overwrites its dynamic state from the checkpoint.
+"""
+import dataclasses
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import mpsfsi
+from mpsfsi.cli import main
+from mpsfsi.fluid import ppe
+from mpsfsi.fluid.solver import MPSSolver
+from mpsfsi.io import checkpoint
+from mpsfsi.runner import Interrupted
+from mpsfsi.structure.body import ElasticStructure
+
+
+def _interrupt_at(monkeypatch, cls, n: int) -> None:
+    """Send SIGINT during the ``n``-th call of ``cls.step``."""
+    step, calls = cls.step, [0]
+
+    def step_and_interrupt(self, *args, **kwargs):
+        calls[0] += 1
+        if calls[0] == n:
+            signal.raise_signal(signal.SIGINT)
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(cls, "step", step_and_interrupt)
+
+
+def _interrupted_then_resumed(tmp_path, monkeypatch, scene, cls, n):
+    out = tmp_path / "part"
+    with monkeypatch.context() as m:
+        _interrupt_at(m, cls, n)
+        with pytest.raises(Interrupted) as stop:
+            mpsfsi.simulate(scene, progress=False, out=out)
+    assert stop.value.checkpoint == checkpoint.latest_checkpoint(out)
+    assert checkpoint.read_header(stop.value.checkpoint)["position"] == n
+    return mpsfsi.simulate(scene, progress=False, out=out, resume=out)
+
+
+def _assert_same_series(a, b):
+    assert np.array_equal(a.t, b.t)
+    for key in {**a.probes, **a.energies}:
+        got, want = {**b.probes, **b.energies}[key], {**a.probes, **a.energies}[key]
+        assert np.array_equal(got, want), key
+
+
+def test_structure_restart_is_bitwise(tmp_path, monkeypatch):
+    scene = mpsfsi.build_scene("plate-vibration", periods=2.0)  # 80 Newmark steps, direct solver
+    full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
+    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, ElasticStructure, 30)
+    a, b = full.model.structures["plate"], resumed.model.structures["plate"]
+    for name in ("u", "v", "a"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert (a.time, a.n_steps, a.work, a.dissipated) == (b.time, b.n_steps, b.work, b.dissipated)
+    _assert_same_series(full, resumed)
+    assert resumed.steps == 80
+    pvd = [(t, f.name) for t, f in mpsfsi.io.vtk.read_pvd(tmp_path / "full" / "plate.pvd")]
+    assert [(t, f.name) for t, f in mpsfsi.io.vtk.read_pvd(tmp_path / "part" / "plate.pvd")] == pvd
+
+
+def _tank(**params):
+    """The 2D tank at rest, 25 adaptive steps; ``params`` replace fluid parameters."""
+    scene = mpsfsi.build_scene("hydrostatic-tank", dim=2, t_end=0.05)
+    fluid = dataclasses.replace(scene.fluid, params=dataclasses.replace(scene.fluid.params, **params))
+    return dataclasses.replace(scene, fluid=fluid)
+
+
+def _fluid_runs(tmp_path, monkeypatch, scene):
+    # the interrupt at step 13 falls between re-sorts (every 10 steps) and, with the default
+    # amg_reuse = 20, inside the reuse of one AMG hierarchy: the checkpoint carries both over
+    full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
+    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, 13)
+    a, b = full.model.fluid, resumed.model.fluid
+    assert (a.time, a.n_steps) == (b.time, b.n_steps)
+    return full, resumed
+
+
+def test_fluid_restart_is_bitwise_without_a_reused_hierarchy(tmp_path, monkeypatch):
+    # every other piece of state is restored exactly, and the Numba kernels gather per particle in
+    # a fixed neighbour order, so their sums do not depend on the threads
+    full, resumed = _fluid_runs(tmp_path, monkeypatch, _tank(amg_reuse=1))
+    for name in ("x", "v", "p"):
+        assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
+    assert np.array_equal(full.model.fluid.free_surface, resumed.model.fluid.free_surface)
+    _assert_same_series(full, resumed)
+
+
+def test_fluid_restart_with_a_reused_hierarchy_is_exact_to_rounding(tmp_path, monkeypatch):
+    # PyAMG sorts the matrix's column indices in place during its setup, after using them unsorted:
+    # the restored hierarchy, rebuilt from the (now sorted) matrix, differs from the original by
+    # rounding, and the CG iterates then differ far below the PPE tolerance (1e-8); measured
+    # <= 1e-11 of each field's scale, allowed 1e-9
+    full, resumed = _fluid_runs(tmp_path, monkeypatch, _tank())
+    a, b = full.model.fluid.particles, resumed.model.fluid.particles
+    g, H = 9.81, 0.2
+    for name, scale in (("x", 0.2), ("v", np.sqrt(2 * g * H)), ("p", 1000.0 * g * H)):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9 * scale, err_msg=name)
+
+
+@pytest.fixture
+def sorted_amg(monkeypatch):
+    """AMG hierarchies always built from sorted indices (a one-line change in ``ppe._amg``): a
+    hierarchy rebuilt from the stored matrix is then the very same."""
+    build = ppe._amg
+
+    def build_sorted(A):
+        A.sort_indices()
+        return build(A)
+
+    monkeypatch.setattr(ppe, "_amg", build_sorted)
+
+
+def test_fluid_restart_with_a_reused_hierarchy_is_bitwise_when_built_from_sorted_indices(
+        tmp_path, monkeypatch, sorted_amg):
+    full, resumed = _fluid_runs(tmp_path, monkeypatch, _tank())
+    for name in ("x", "v", "p"):
+        assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
+    _assert_same_series(full, resumed)
+
+
+def test_coupled_restart_is_bitwise_when_built_from_sorted_indices(tmp_path, monkeypatch, sorted_amg):
+    # 30 CSS cycles (k = 1) of the reduced water column on the plate, interrupted after 12
+    scene = mpsfsi.build_scene("hydrostatic-plate", l0=0.04, dt=1e-4, t_end=0.003)
+    full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
+    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, 12)
+    for name in ("x", "v", "p"):
+        assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
+    a, b = full.model.structures["plate"], resumed.model.structures["plate"]
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
+    _assert_same_series(full, resumed)
+
+
+def test_periodic_checkpoints_keep_the_last_two(tmp_path):
+    scene = mpsfsi.build_scene("plate-vibration", periods=0.5)
+    mpsfsi.simulate(scene, progress=False, out=tmp_path, checkpoint_every=0.0)  # 0 s: after every step
+    found = checkpoint.checkpoints(tmp_path)
+    assert [p.name for p in found] == ["checkpoint_000020.pkl", "checkpoint_000021.pkl"]  # 20 steps + the end
+    assert checkpoint.read_header(found[-1])["position"] == 20
+
+
+def test_a_failed_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch):
+    for k in range(3):
+        checkpoint.write_checkpoint(tmp_path, {"k": k}, {"u": np.full(4, float(k))})
+    assert [p.name for p in checkpoint.checkpoints(tmp_path)] == ["checkpoint_000002.pkl", "checkpoint_000003.pkl"]
+
+    def crash(src, dst):  # the temporary file is complete, the rename never happens
+        assert os.path.getsize(src) > 0
+        raise OSError("disk gone")
+
+    monkeypatch.setattr(checkpoint.os, "replace", crash)
+    with pytest.raises(OSError, match="disk gone"):
+        checkpoint.write_checkpoint(tmp_path, {"k": 3}, {"u": np.full(4, 3.0)})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint_000002.pkl", "checkpoint_000003.pkl"]
+    header, state = checkpoint.read_checkpoint(checkpoint.latest_checkpoint(tmp_path))
+    assert header == {"k": 2} and np.array_equal(state["u"], np.full(4, 2.0))
+
+
+def test_resume_of_another_scene_is_refused(tmp_path):
+    mpsfsi.simulate(mpsfsi.build_scene("plate-vibration", periods=0.5), progress=False, out=tmp_path)
+    with pytest.raises(ValueError, match="written by another scene"):
+        mpsfsi.simulate(mpsfsi.build_scene("plate-vibration", periods=0.5, grid=0.08), progress=False,
+                        out=tmp_path, resume=tmp_path)
+
+
+def test_cli_interrupt_then_resume_writes_the_uninterrupted_probes(tmp_path, monkeypatch, capsys):
+    argv = ["run", "plate-vibration", "--set", "periods=2.0", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "full")]) == 0
+    part = tmp_path / "part"
+    with monkeypatch.context() as m:
+        _interrupt_at(m, ElasticStructure, 50)
+        assert main([*argv, "--out", str(part)]) == 130
+    assert f"mpsfsi run --resume {part}" in capsys.readouterr().err
+    assert not (part / "summary.json").exists()
+    assert main(["run", "--resume", str(part), "--no-progress"]) == 0
+    assert (part / "probes.csv").read_text() == (tmp_path / "full" / "probes.csv").read_text()
+    assert mpsfsi.load(part).summary["parameters"]["periods"] == 2.0
+
+
+@pytest.mark.parametrize("make", [lambda p: p.mkdir(), lambda p: None])
+def test_cli_resume_without_checkpoint_names_the_folder(tmp_path, capsys, make):
+    folder = tmp_path / "empty"
+    make(folder)
+    assert main(["run", "--resume", str(folder), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert str(folder) in err and "no checkpoint" in err
