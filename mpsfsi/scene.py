@@ -26,6 +26,8 @@ from mpsfsi.fluid.params import MPSParams
 ELEMENTS = ("Hex1", "HexS2", "Hex2")
 SUPPORT_MODELS = ("lateral-faces", "bottom-edges")
 BOX_GEOMETRIES = ("plate", "gate")
+WETTED_AXIS = {"plate": 1, "gate": 0}
+"""Normal axis of the ``wetted`` face of each geometry (``meshes/*.geo``)."""
 
 
 def _fail(field_name: str, value, why: str) -> None:
@@ -71,6 +73,11 @@ class Material:
     def __post_init__(self):
         _positive("material.rho", self.rho)
         _positive("material.E", self.E)
+        if not (10.0 <= self.rho <= 5e4):
+            _fail("material.rho", self.rho, "is outside 10..50,000 kg/m3: give the density in kg/m3 "
+                  "(e.g. 2700 for aluminium, not 2.7)")
+        if self.E < 1e3:
+            _fail("material.E", self.E, "is below 1 kPa: give Young's modulus in Pa (e.g. 67.5e9, not 67.5)")
         if not (-1.0 < self.nu < 0.5):
             _fail("material.nu", self.nu, "Poisson's ratio must lie in (-1, 0.5); 0.5 is incompressible "
                   "and locks a displacement formulation (use 0.49 at most)")
@@ -289,6 +296,9 @@ class Fluid:
                 _fail("fluid.params.l0", l0, f"is larger than {name} ({min(size):g} m); use l0 <= {min(size):g}")
         if not self.blocks:
             _fail("fluid.blocks", self.blocks, "a fluid needs at least one block of water")
+        if not (100.0 <= self.params.rho <= 2e4):
+            _fail("fluid.params.rho", self.params.rho, "is outside 100..20,000 kg/m3: give the density in kg/m3 "
+                  "(water: 1000, not 1.0)")
         for i, b in enumerate(self.blocks):
             if any(lo < tl - 1e-9 * l0 or hi > th + 1e-9 * l0 for lo, hi, tl, th in zip(b.lo, b.hi, t_lo, t_hi)):
                 _fail(f"fluid.blocks[{i}]", (b.lo, b.hi),
@@ -436,17 +446,36 @@ class Scene:
                 _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")
             elif isinstance(p, PressureProbe):
                 _vector(f"probe {p.name}.point", p.point, self.fluid.dim)
+        boxes = [b for b in self.bodies if isinstance(b.mesh, BoxMesh)]
+        for i, a in enumerate(boxes):
+            for b in boxes[i + 1:]:
+                if _overlap(_box(a.mesh), _box(b.mesh)):
+                    _fail(f"{b.name}.mesh.origin", b.mesh.origin, f"body {b.name!r} overlaps body {a.name!r}; "
+                          "move one of them")
         if self.fluid is not None and self.fluid.dim == 3:
-            for b in self.bodies:
-                if isinstance(b.mesh, BoxMesh):
-                    self._check_body_clear_of_water(b)
+            for b in boxes:
+                self._check_body_clear_of_water(b)
+                if b.wetted:
+                    self._check_wall_model_seals(b)
+
+    def _check_wall_model_seals(self, body: ElasticBody) -> None:
+        """The interface's wall + two ghost layers (2.5 l0 deep) must fit inside a body whose
+        far side faces the tank's interior (a gate), else fluid there would meet them."""
+        l0 = self.fluid.params.l0
+        axis = WETTED_AXIS[body.mesh.geometry]
+        thickness = body.mesh.size[axis]
+        lo, hi = body.mesh.origin[axis], body.mesh.origin[axis] + thickness
+        inside = self.fluid.tank.lo[axis] < lo and hi < self.fluid.tank.hi[axis]
+        if inside and thickness < 3 * l0 * (1 - 1e-9):
+            _fail("fluid.params.l0", l0, f"the wall model needs 3 particle layers (3 l0 = {3 * l0:g} m) inside "
+                  f"body {body.name!r}, which is {thickness:g} m thick behind its wetted face; use l0 <= "
+                  f"{thickness / 3:g} m")
 
     def _check_body_clear_of_water(self, body: ElasticBody) -> None:
-        lo = body.mesh.origin
-        hi = tuple(o + s for o, s in zip(body.mesh.origin, body.mesh.size))
+        box = _box(body.mesh)
         for i, blk in enumerate(self.fluid.blocks):
-            if all(min(h, bh) - max(low, bl) > 1e-12 for low, h, bl, bh in zip(lo, hi, blk.lo, blk.hi)):
-                _fail(f"fluid.blocks[{i}]", (blk.lo, blk.hi), f"overlaps body {body.name!r} ({lo} to {hi})")
+            if _overlap(box, (blk.lo, blk.hi)):
+                _fail(f"fluid.blocks[{i}]", (blk.lo, blk.hi), f"overlaps body {body.name!r} ({box[0]} to {box[1]})")
 
     def body(self, name: str) -> ElasticBody:
         """The body called ``name``."""
@@ -454,6 +483,15 @@ class Scene:
             if b.name == name:
                 return b
         _one_of("body", name, [b.name for b in self.bodies])
+
+
+def _box(mesh: BoxMesh):
+    return mesh.origin, tuple(o + s for o, s in zip(mesh.origin, mesh.size))
+
+
+def _overlap(a, b) -> bool:
+    """Whether two boxes (lo, hi) share a volume (touching faces do not count)."""
+    return all(min(ah, bh) - max(al, bl) > 1e-12 for al, ah, bl, bh in zip(a[0], a[1], b[0], b[1]))
 
 
 # --- TOML -------------------------------------------------------------------

@@ -1,0 +1,68 @@
+"""Bad scenes that only a whole scene can reveal: units, overlaps, sealing, CFL."""
+import pytest
+
+from mpsfsi import build_scene, simulate
+from mpsfsi.fluid.params import MPSParams
+from mpsfsi.scene import BoxMesh, ElasticBody, Fluid, FluidBlock, Material, Scene, Tank
+
+ALU = dict(rho=2700.0, E=67.5e9, nu=0.34)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(ALU, rho=2.7), r"material.rho = 2.7: .*kg/m3"),
+    (dict(ALU, E=67.5), r"material.E = 67.5: .*in Pa"),
+])
+def test_material_in_wrong_units(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Material(**kwargs)
+
+
+def water(l0=0.02, rho=1000.0, block=((0.0, 0.0, 0.0), (0.4, 0.6, 0.4)), tank=((0.0, 0.0, 0.0), (0.4, 0.8, 0.4))):
+    return Fluid(MPSParams(l0=l0, dim=3, rho=rho), (FluidBlock(*block),), Tank(*tank))
+
+
+def test_water_density_in_wrong_units():
+    with pytest.raises(ValueError, match=r"fluid.params.rho = 1.0: .*water: 1000"):
+        water(rho=1.0)
+
+
+def test_fluid_outside_the_tank():
+    with pytest.raises(ValueError, match=r"fluid.blocks\[0\].*not inside the tank"):
+        water(block=((0.0, 0.0, 0.0), (0.6, 0.6, 0.4)))
+
+
+def test_l0_larger_than_a_block():
+    with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.2: is larger than blocks\[0\]"):
+        water(l0=0.2, block=((0.0, 0.0, 0.0), (0.1, 0.6, 0.4)))
+
+
+def plate(origin=(0.0, -0.04, 0.0), name="plate", h=0.04):
+    return ElasticBody(name, BoxMesh((0.4, h, 0.4), (4, 1, 4), origin), Material(**ALU),
+                       simply_supported=("xmin", "xmax", "zmin", "zmax"), wetted=("wetted",))
+
+
+def test_overlapping_bodies():
+    with pytest.raises(ValueError, match="overlaps body 'plate'"):
+        Scene(bodies=(plate(), plate((0.1, -0.05, 0.0), "second")), analysis="static")
+
+
+def test_fluid_overlapping_a_body():
+    with pytest.raises(ValueError, match=r"fluid.blocks\[0\].*overlaps body 'plate'"):
+        Scene(bodies=(plate((0.0, 0.1, 0.0)),), fluid=water(), dt=1e-4, t_end=1e-3)
+
+
+def test_body_too_thin_for_the_wall_model():
+    """A gate of 4 mm inside the tank cannot hold 3 particle layers of 20 mm behind its
+    wetted face: the ghost layers would stand in the water on its dry side."""
+    gate = ElasticBody("gate", BoxMesh((0.004, 0.2, 0.4), (1, 4, 4), (0.5, 0.1, 0.0), "gate"), Material(**ALU),
+                       clamped=("clamped",), wetted=("wetted",))
+    tank = ((0.0, 0.0, 0.0), (1.0, 0.8, 0.4))
+    with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.02: the wall model needs 3 particle layers"):
+        Scene(bodies=(gate,), fluid=water(tank=tank), dt=1e-4, t_end=1e-3)
+
+
+def test_fixed_dt_above_the_cfl_limit():
+    """A coupled run refuses a fixed step above C l0 / u_max (Eq 20) and says what to change."""
+    scene = build_scene("hydrostatic-plate", "coarse", l0=0.04, dt=0.01, t_end=0.02)
+    with pytest.raises(ValueError, match=r"scene.dt = 0.01: above the fluid's CFL limit"):
+        simulate(scene, progress=False)
