@@ -93,7 +93,8 @@ class Interface:
         self.area = self.l0**2
         basis = structure.basis
         # shape-function operator: u at X, rows grouped by component (3 n)
-        self.P = basis.probes(self.X.T).tocsr()
+        self.cells = self._host_cells(mesh)
+        self.P = probes_in(basis, self.X.T, self.cells)
         self.wall = np.nonzero(self.layer == 0)[0]
         if transfer == "kernel":
             self._build_kernel_operators(mesh, basis)
@@ -132,6 +133,24 @@ class Interface:
         face[:, axis] = pts[axis, 0]
         layer = np.repeat(np.arange(LAYERS), len(face))
         return np.tile(face, (LAYERS, 1)), l0 * (layer + 0.5), layer
+
+    def _host_cells(self, mesh) -> np.ndarray:
+        """Element owning the wetted facet under each host point (vectorised lookup)."""
+        plane = [d for d in range(3) if d != self.axis]
+        corners = mesh.p[:, mesh.facets[:, self.facets]][plane]  # (2, 4, nf)
+        flo, fhi = corners.min(axis=1), corners.max(axis=1)
+        k = min(8, len(self.facets))
+        _, near = cKDTree(((flo + fhi) / 2).T).query(self.X[:, plane], k=k)
+        near = near.reshape(len(self.X), k)
+        x = self.X[:, plane][:, :, None]
+        tol = 1e-9 * np.ptp(mesh.p)
+        inside = np.all((x >= flo[:, near].transpose(1, 0, 2) - tol) & (x <= fhi[:, near].transpose(1, 0, 2) + tol),
+                        axis=1)
+        if not np.all(inside.any(axis=1)):
+            raise ValueError("interface particles outside the wetted facets: the wetted group must be a "
+                             "plane rectangle covered by facets")
+        facet = self.facets[near[np.arange(len(self.X)), np.argmax(inside, axis=1)]]
+        return mesh.f2t[0, facet]
 
     # --- positions ------------------------------------------------------------
     def positions(self) -> np.ndarray:
@@ -194,7 +213,7 @@ class Interface:
         # fallback: nodes without a particle in r_ei take the shape-weighted mean of
         # the particles on their facets (rows of P^T restricted to the node's dofs)
         linear = skfem.CellBasis(mesh, skfem.ElementHex1())  # bilinear on facets: weights >= 0
-        S = linear.probes(xw.T).T.tocsr()  # (n_vertices, n_wall)
+        S = probes_in(linear, xw.T, self.cells[self.wall]).T.tocsr()  # (n_vertices, n_wall)
         empty = np.asarray(K26.sum(axis=1)).ravel() == 0
         self.K26 = (K26 + sp.diags(empty.astype(float)) @ _row_normalised(*_coo(S), S.shape)).tocsr()
         # Eq 27: particles <- nodes within r_ei
@@ -209,6 +228,20 @@ class Interface:
         self.fbasis = elasticity.facet_basis(basis, self.facets, self.structure.body.element)
         self.fbasis_scalar = skfem.FacetBasis(mesh, skfem.ElementHex1(), facets=self.facets,
                                               quadrature=self.fbasis.quadrature)
+
+
+def probes_in(basis, x: np.ndarray, cells: np.ndarray) -> sp.csr_matrix:
+    """``basis.probes(x)`` with the element of each point given (no global search).
+
+    Rows are grouped by component (3 n rows for a vector basis), as in scikit-fem.
+    """
+    pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
+    phis = np.array([basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]
+                     for k in range(basis.Nbfun)]).ravel()
+    comp = int(np.prod(basis._base_tensor_order))
+    rows = np.tile(np.arange(comp * x.shape[1]), basis.Nbfun)
+    cols = basis.element_dofs[:, np.tile(cells, comp)].ravel()
+    return sp.coo_matrix((phis, (rows, cols)), shape=(comp * x.shape[1], basis.N)).tocsr()
 
 
 def _coo(A):
