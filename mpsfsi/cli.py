@@ -110,6 +110,42 @@ def _interrupted(out: Path) -> int:
     return 130
 
 
+def _parse_varies(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key or not values:
+            raise ValueError(f"--vary {item!r}: expected key=a,b,c, e.g. --vary grid=0.04,0.02,0.01")
+        out[key.strip()] = [parse_value(v) for v in values.split(",")]
+    return out
+
+
+def cmd_study(args) -> int:
+    from mpsfsi.studies import ladder, run_study, write_study
+
+    module = load_case(args.case)
+    varies = _parse_varies(args.vary)
+    fixed = _parse_sets(args.set)
+    preset, _ = resolve_params(module.PRESETS, args.preset, {**fixed, **{k: v[0] for k, v in varies.items()}})
+    for point in ladder(varies):
+        module.scene(resolve_params(module.PRESETS, preset, {**fixed, **point})[1])  # validate all first
+    out = Path(args.out) if args.out else Path("runs") / f"study-{args.case}-{preset}"
+    rows = run_study(args.case, varies, preset, fixed, workers=args.workers, scheduler=args.scheduler)
+    metric = args.metric or next(k for k in rows[0] if k.endswith("_rel_error") and rows[0][k] is not None)[:-10]
+    resolution = args.resolution or (next(iter(varies)) if len(varies) == 1 else None)
+    info = write_study(rows, out, metric, resolution)
+    print(f"{len(rows)} runs -> {out}/study.csv; Pareto-optimal: {info['pareto']}")
+    for i, r in enumerate(rows):
+        err = r.get(f"{metric}_rel_error")
+        mark = "*" if i in info["pareto"] else " "
+        point = ", ".join(f"{k}={r[k]}" for k in varies)
+        err_txt = f"{100 * err:+.3f} %" if err is not None else f"{r[metric]:.6g}"
+        print(f" {mark} {point:40s} {metric} {err_txt:>12s}  {r['wall_time']:8.2f} s")
+    if "order" in info:
+        print(f"observed order {info['order']:.2f}, Richardson {metric} = {info['extrapolated']:.6g}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="mpsfsi", description=__doc__)
     sub = parser.add_subparsers(dest="command")
@@ -125,6 +161,18 @@ def main(argv: list[str] | None = None) -> int:
                      help="wall-clock seconds between checkpoints (default 600; 0: only at the end and on Ctrl-C)")
     run.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     run.set_defaults(func=cmd_run)
+    study = sub.add_parser("study", help="run a case over a ladder of parameters; table and plots")
+    study.add_argument("case")
+    study.add_argument("--preset")
+    study.add_argument("--vary", action="append", default=[], metavar="KEY=A,B,C", required=True,
+                       help="a parameter and its values; several --vary give every combination")
+    study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed override")
+    study.add_argument("--metric", help="metric whose error is studied (default: the first with a reference)")
+    study.add_argument("--resolution", help="parameter for the convergence plot (default: the only varied one)")
+    study.add_argument("--workers", type=int, default=1, help="parallel processes on this machine")
+    study.add_argument("--scheduler", help="Dask distributed scheduler address (tcp://host:port)")
+    study.add_argument("--out", help="output folder (default runs/study-CASE-PRESET)")
+    study.set_defaults(func=cmd_study)
     args = parser.parse_args(argv)
     if args.command is None:
         args = parser.parse_args(["run", *(argv if argv is not None else sys.argv[1:])])

@@ -89,3 +89,144 @@ def format_table(study: dict, param: str, metric: str) -> str:
         lines.append(f"{r[param]:10.4g} {r['dofs'] or 0:8d} {r[metric]:14.6g} {err} {r['wall_time']:8.2f}")
     lines.append(f"observed order {study['order']:.2f}, Richardson {study['extrapolated']:.6g}")
     return "\n".join(lines)
+
+
+# --- parameter studies over any scene parameters -------------------------------
+
+def ladder(varies: dict) -> list[dict]:
+    """Every combination of the varied parameters (cartesian product), in order."""
+    import itertools
+
+    keys = list(varies)
+    return [dict(zip(keys, values)) for values in itertools.product(*(varies[k] for k in keys))]
+
+
+def _init_worker(threads: int) -> None:
+    import os
+
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)  # before Numba is imported in this process
+
+
+def run_one(case: str, preset: str | None, overrides: dict) -> dict:
+    """Run one study point; returns its row: parameters, wall time, peak memory, sizes, metrics."""
+    import resource
+
+    _, params, result, metrics = run_case(case, preset, overrides, progress=False)
+    row = dict(overrides)
+    row.update(wall_time=result.wall_time,
+               peak_memory_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    row.update({f"size_{k}": v for k, v in result.sizes.items()})
+    for name, m in metrics.items():
+        row[name] = m.value
+        row[f"{name}_rel_error"] = m.rel_error
+    return row
+
+
+def run_study(case: str, varies: dict, preset: str | None = None, fixed: dict | None = None,
+              workers: int = 1, scheduler: str | None = None) -> list[dict]:
+    """Run ``case`` over the ladder of ``varies`` (independent runs, in parallel).
+
+    Parameters
+    ----------
+    case, preset : str
+    varies : dict of str to list
+        Parameter name -> values; every combination is run.
+    fixed : dict, optional
+        Overrides common to every run.
+    workers : int
+        Parallel processes on this machine (each gets cores / workers Numba threads).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``); the runs are
+        submitted there instead (needs ``dask[distributed]`` installed).
+
+    Returns
+    -------
+    list of dict
+        One row per run, in ladder order (see :func:`run_one`).
+    """
+    points = [{**(fixed or {}), **p} for p in ladder(varies)]
+    if scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError(f"--scheduler {scheduler!r}: Dask is not installed; "
+                             "pip install 'dask[distributed]'") from None
+        with Client(scheduler) as client:
+            futures = [client.submit(run_one, case, preset, p, pure=False) for p in points]
+            return client.gather(futures)
+    if workers <= 1:
+        return [run_one(case, preset, p) for p in points]
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                             initargs=(threads,)) as pool:
+        return list(pool.map(run_one, [case] * len(points), [preset] * len(points), points))
+
+
+def pareto(cost, error) -> np.ndarray:
+    """Mask of the runs no other run beats in both cost and |error|."""
+    cost, error = np.asarray(cost, float), np.abs(np.asarray(error, float))
+    keep = np.ones(len(cost), dtype=bool)
+    for i in range(len(cost)):
+        better = (cost <= cost[i]) & (error <= error[i]) & ((cost < cost[i]) | (error < error[i]))
+        keep[i] = not better.any()
+    return keep
+
+
+def write_study(rows: list[dict], out, metric: str, resolution: str | None = None) -> dict:
+    """Write ``study.csv`` and the plots ``front.png`` (|error| of ``metric`` vs wall time,
+    Pareto-optimal runs marked) and, for a numeric ``resolution`` parameter,
+    ``convergence.png`` with the observed order and the Richardson value.
+
+    Returns
+    -------
+    dict
+        ``pareto`` (row indices) and, with ``resolution``, ``order`` and ``extrapolated``.
+    """
+    import csv
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with (out / "study.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, keys)
+        w.writeheader()
+        w.writerows(rows)
+    err_key = f"{metric}_rel_error" if rows and rows[0].get(f"{metric}_rel_error") is not None else metric
+    err = np.array([abs(r[err_key]) for r in rows], float)
+    cost = np.array([r["wall_time"] for r in rows], float)
+    front = pareto(cost, err)
+    info = {"pareto": [int(i) for i in np.nonzero(front)[0]]}
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog(cost, err, "o", color="0.6", label="runs")
+    order = np.argsort(cost[front])
+    ax.loglog(cost[front][order], err[front][order], "o-", color="C3", label="Pareto front")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel(f"|{err_key}|")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "front.png", dpi=120)
+    plt.close(fig)
+    if resolution is not None and len({r[resolution] for r in rows}) >= 3:
+        h = np.array([r[resolution] for r in rows], float)
+        f = np.array([r[metric] for r in rows], float)
+        info["order"] = observed_order(h, f)
+        info["extrapolated"] = richardson(h, f, info["order"]) if np.isfinite(info["order"]) else float("nan")
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.loglog(h, np.maximum(err, 1e-300), "o-")
+        ax.set_xlabel(resolution)
+        ax.set_ylabel(f"|{err_key}|")
+        ax.set_title(f"observed order {info['order']:.2f}")
+        fig.tight_layout()
+        fig.savefig(out / "convergence.png", dpi=120)
+        plt.close(fig)
+    return info

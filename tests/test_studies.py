@@ -1,0 +1,55 @@
+"""Parameter studies: ladders, observed order, Richardson, Pareto front, parallel runs."""
+import csv
+
+import numpy as np
+import pytest
+
+from mpsfsi.studies import ladder, observed_order, pareto, richardson, run_study, write_study
+
+
+def test_observed_order_and_richardson_are_exact_for_a_power_law():
+    """f = 2 + 3 h^2 on non-halving h: order 2 and the limit 2, to 1e-9."""
+    h = np.array([0.1, 0.07, 0.05])
+    f = 2 + 3 * h**2
+    p = observed_order(h, f)
+    assert p == pytest.approx(2.0, abs=1e-9)
+    assert richardson(h, f, p) == pytest.approx(2.0, abs=1e-9)
+
+
+def test_observed_order_nan_when_not_monotone():
+    assert np.isnan(observed_order([0.1, 0.05, 0.025], [1.0, 2.0, 1.5]))
+
+
+def test_ladder_is_the_cartesian_product():
+    assert ladder({"a": [1, 2], "b": ["x", "y", "z"]})[4] == {"a": 2, "b": "y"}
+    assert len(ladder({"a": [1, 2], "b": ["x", "y", "z"]})) == 6
+
+
+def test_pareto_front():
+    cost = [1, 2, 3, 4]
+    err = [0.5, 0.1, 0.2, 0.05]
+    assert pareto(cost, err).tolist() == [True, True, False, True]
+
+
+def test_parallel_study_equals_serial(tmp_path):
+    """Two plate-static runs in two processes give the same metrics as in this process."""
+    varies = {"grid": [0.2, 0.1]}
+    serial = run_study("plate-static", varies, fixed={"layers": 1})
+    parallel = run_study("plate-static", varies, fixed={"layers": 1}, workers=2)
+    for a, b in zip(serial, parallel):
+        assert a["center_deflection"] == b["center_deflection"]
+        assert a["size_dofs"] == b["size_dofs"]
+    info = write_study(serial, tmp_path, "center_deflection_vs_mindlin")
+    rows = list(csv.DictReader((tmp_path / "study.csv").open()))
+    assert [float(r["grid"]) for r in rows] == [0.2, 0.1]
+    assert (tmp_path / "front.png").stat().st_size > 0
+    assert info["pareto"]
+
+
+def test_scheduler_without_dask_is_a_clear_error(monkeypatch):
+    """Without Dask installed (simulated), a scheduler address is refused naming the fix."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # makes the import fail
+    with pytest.raises(ValueError, match="Dask is not installed"):
+        run_study("plate-static", {"grid": [0.2]}, scheduler="tcp://127.0.0.1:1")
