@@ -13,6 +13,9 @@ experiment's times, with no time shift, and the wall time.
 
     python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2]
     python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
+    python benchmarks/dambreak_2d.py --accuracy 40 --set re_lap=3.1 --set gradient=pmin
+
+``--set NAME=VALUE`` replaces any other ``MPSParams`` field (numbers, strings, True/False).
 """
 import argparse
 import math
@@ -25,16 +28,27 @@ from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block,
 EXPERIMENT = "/work/shared/reference/data/koshizuka_oka1996_exp_front_pysph.csv"
 
 
-def dam_break(L: float, l0: float, courant: float) -> MPSSolver:
+def dam_break(L: float, l0: float, courant: float, overrides: dict) -> MPSSolver:
     """Column L x 2L at the left of a tank 4L long and 3L high (inner box)."""
     tank = ((0.0, 0.0), (4 * L, 3 * L))
     parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (L, 2 * L), l0, tank=tank))
-    return MPSSolver(parts, MPSParams(l0=l0, dim=2, courant=courant))
+    return MPSSolver(parts, MPSParams(l0=l0, dim=2, courant=courant, **overrides))
+
+
+def parse_overrides(pairs) -> dict:
+    """``NAME=VALUE`` strings as MPSParams fields, each VALUE converted to the type of its default."""
+    defaults = MPSParams(l0=1.0)
+    out = {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        default = getattr(defaults, name)                  # AttributeError names an unknown field
+        out[name] = value == "True" if isinstance(default, bool) else type(default)(value)
+    return out
 
 
 def speed(args):
     L, l0 = 1.0, args.l0
-    solver = dam_break(L, l0, args.courant)
+    solver = dam_break(L, l0, args.courant, parse_overrides(args.set))
     solver.step()                                   # compilation and first lists, not timed
     t0 = time.perf_counter()
     infos = []
@@ -59,7 +73,7 @@ def accuracy(args):
     print(f"{'L/l0':>5} {'fluid':>6} {'steps':>6} {'wall (s)':>9} {'RMS x/L':>8}   x/L at the experiment's t*")
     for n in args.accuracy:
         l0 = L / n
-        solver = dam_break(L, l0, args.courant)
+        solver = dam_break(L, l0, args.courant, parse_overrides(args.set))
         t0 = time.perf_counter()
         front = []
         for t in t_ref / scale:
@@ -79,6 +93,8 @@ def main():
     ap.add_argument("--courant", type=float, default=MPSParams(l0=1.0).courant, help="Courant number of Eq 20")
     ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
     ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="replace an MPSParams field (repeatable)")
     args = ap.parse_args()
     accuracy(args) if args.accuracy else speed(args)
 

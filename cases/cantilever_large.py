@@ -64,3 +64,18 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "tip_shortening": Metric(-pr["tip_ux"] / L, pick(1) or None, "1"),
         "tip_rotation": Metric(rotation, pick(2), "rad"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Deformed centre line of the beam, with the elastica's tip position."""
+    from mpsfsi.plots import compare
+
+    s = result.model.structures["beam"]
+    x = np.linspace(0.0, p["L"], 41)
+    pts = np.stack([x, np.zeros_like(x), np.full_like(x, p["h"] / 2)])
+    u = s.displacement_at(pts)
+    ref = ELASTICA.get(float(p["load"]))
+    curves = [("mpsfsi", (x + u[0]) / p["L"], u[1] / p["L"], "-")]
+    if ref is not None and p["kinematics"] == "nonlinear":
+        curves.append(("elastica tip", [1 - ref[1]], [-ref[0]], "ko"))
+    compare(path, f"cantilever-large: P L^2 / EI = {p['load']:g}", [dict(xlabel="x / L", ylabel="y / L", curves=curves)])

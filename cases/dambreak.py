@@ -70,3 +70,17 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "n_particles": Metric(int(np.count_nonzero(state.kind == FLUID)), None, "1"),
         "steps": Metric(result.steps, None, "1"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Surge front x/L against the experiments (no time shift)."""
+    from mpsfsi.plots import compare
+
+    L = p["L"]
+    ts = result.t * np.sqrt(2 * G / L)
+    ko = np.loadtxt(DATA / "koshizuka_oka1996_exp_front_pysph.csv", delimiter=",", skiprows=1)
+    mm = np.loadtxt(DATA / "martinmoyce1952_n2eq2_front_table2_ocellaris.csv", delimiter=",", skiprows=1)
+    compare(path, f"dambreak ({p['dim']}D, l0 = L/{L / p['l0']:.0f})", [dict(
+        xlabel="t sqrt(2 g / L)", ylabel="x / L",
+        curves=[("mpsfsi", ts, result.probes["front_x"] / L, "-"), ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"),
+                ("Martin & Moyce n^2 = 2", mm[:, 0], mm[:, 1], "s")])])

@@ -50,3 +50,18 @@ def metrics(result, p: dict) -> dict[str, Metric]:
                                     None, "1"),
         "energy_drift": Metric(relative_drift(result.energies["plate_total"]), None, "1"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """The particle's displacement against a sine at Eq 34's frequency; coincidence error."""
+    import numpy as np
+
+    from mpsfsi.plots import compare
+
+    uy = result.probes["particle_uy"]
+    ref = np.max(np.abs(uy)) * np.sin(plate_vibration.omega_theory(p) * result.t)
+    compare(path, f"forced-plate: interface particle ({p['transfer']} transfer)", [
+        dict(xlabel="t (s)", ylabel="u_y (m)", curves=[("particle", result.t, uy, "-"),
+                                                      ("sine at 472.23 rad/s", result.t, ref, "--")]),
+        dict(xlabel="t (s)", ylabel="coincidence (m)",
+             curves=[("max |particle - facet|", result.t, result.probes["particle_coincidence"], "-")])])

@@ -81,3 +81,17 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "energy_drift": Metric(relative_drift(e), None, "1"),
         "steps": Metric(result.steps, None, "1"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Fluid force and centre deflection histories against their references; system energy."""
+    from mpsfsi.plots import compare
+
+    m = metrics(result, p)
+    e = result.energies["system_total"] + result.energies["plate_dissipated"]
+    compare(path, "hydrostatic-plate: water column on an elastic plate", [
+        dict(xlabel="t (s)", ylabel="force (N)", curves=[("fluid on plate", result.t, -result.probes["plate_fluid_force_y"], "-")],
+             hlines=[("rho g H a b", m["plate_force"].reference)]),
+        dict(xlabel="t (s)", ylabel="u_y centre (m)", curves=[("coupled", result.t, result.probes["center_uy"], "-")],
+             hlines=[("structure-only", m["center_deflection_vs_structure_only"].reference)]),
+        dict(xlabel="t (s)", ylabel="E / E0 - 1", curves=[("system (Eqs 29-32)", result.t, e / e[0] - 1, "-")])])

@@ -68,3 +68,18 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "n_particles": Metric(int(np.count_nonzero(fluid)), None, "1"),
         "steps": Metric(result.steps, None, "1"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Final pressure of every fluid particle against rho g (H - y)."""
+    import numpy as np
+
+    from mpsfsi.fluid import FLUID
+    from mpsfsi.plots import compare
+
+    s = result.model.fluid.particles
+    f = s.kind == FLUID
+    y = np.linspace(0.0, p["depth"], 2)
+    compare(path, "hydrostatic-tank: pressure profile", [dict(
+        xlabel="y (m)", ylabel="p (Pa)", curves=[("particles", s.x[f, 1], s.p[f], "."),
+                                                  ("rho g (H - y)", y, p["rho"] * 9.81 * (p["depth"] - y), "k-")])])

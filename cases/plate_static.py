@@ -67,3 +67,20 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "solve_time": Metric(solve, None, "s"),
         "dt_s_estimate": Metric(result.model.structures["plate"].stable_dt(), None, "s"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Deflection along the centre line z = b/2 (mid-plane) against the plate theories' centre values."""
+    import numpy as np
+
+    from mpsfsi.plots import compare
+
+    s = result.model.structures["plate"]
+    x = np.linspace(0.0, p["a"], 41)
+    pts = np.stack([x, np.full_like(x, -p["h"] / 2), np.full_like(x, p["b"] / 2)])
+    w = s.displacement_at(pts)[1]
+    m = metrics(result, p)
+    compare(path, "plate-static: simply supported plate under 0.6 m of water", [dict(
+        xlabel="x (m)", ylabel="u_y (m)", curves=[("mpsfsi", x, w, "-")],
+        hlines=[("Kirchhoff centre (Eq 28)", m["center_deflection"].reference),
+                ("Mindlin centre", m["center_deflection_vs_mindlin"].reference)])])

@@ -72,3 +72,19 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "time_per_step": Metric(result.timings["plate"]["solve"] / max(result.steps, 1), None, "s"),
         "dt_s_estimate": Metric(result.model.structures["plate"].stable_dt(), None, "s"),
     }
+
+
+def plot(result, p: dict, path) -> None:
+    """Displacement history at (a/4, b/4) against a sine at Eq 34's frequency; energies."""
+    import numpy as np
+
+    from mpsfsi.plots import compare
+
+    uy = result.probes["P_uy"]
+    ref = np.max(np.abs(uy)) * np.sin(omega_theory(p) * result.t)
+    e = result.energies
+    compare(path, "plate-vibration: mode (2, 2)", [
+        dict(xlabel="t (s)", ylabel="u_y (m)", curves=[("mpsfsi", result.t, uy, "-"),
+                                                      ("sine at 472.23 rad/s (Eq 34)", result.t, ref, "--")]),
+        dict(xlabel="t (s)", ylabel="energy (J)", curves=[(k, result.t, e[f"plate_{k}"], "-")
+                                                          for k in ("kinetic", "strain", "total")])])

@@ -1,8 +1,9 @@
 """What every case module shares: presets resolved with overrides, and metrics.
 
 A case is a leaf module in ``cases/`` with ``PRESETS`` (a dict of parameter dicts,
-the first being the default), ``build_scene(preset, **overrides)`` and
-``metrics(result, params)``; :func:`run_case` runs any of them the same way.
+the first being the default), ``scene(params)``, ``build_scene(preset, **overrides)``,
+``metrics(result, params)`` and ``plot(result, params, path)`` (its comparison
+plot, a PNG); :func:`run_case` runs any of them the same way.
 """
 from __future__ import annotations
 

@@ -89,6 +89,7 @@ def cmd_run(args) -> int:
     metrics = module.metrics(result, params)
     write_summary(out, name, preset, params, result, metrics)
     write_probes(out, result)
+    module.plot(result, params, out / "plot.png")
     print(f"{name} [{preset}]  {result.sizes}  wall {result.wall_time:.2f} s  -> {out}")
     for key, m in metrics.items():
         err = f"  ({100 * m.rel_error:+.3f} % vs {m.reference:.6g})" if m.rel_error is not None else ""

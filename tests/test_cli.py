@@ -25,6 +25,7 @@ def test_run_writes_summary_and_probes(tmp_path):
     assert set(m) == {"value", "reference", "rel_error", "unit"} and m["unit"] == "m"
     assert m["rel_error"] == pytest.approx((m["value"] - m["reference"]) / m["reference"])
     assert summary["metrics"]["solve_time"]["reference"] is None
+    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.reader((out / "probes.csv").open()))
     assert rows[0][0] == "t" and "center_uy" in rows[0]
     assert float(rows[1][rows[0].index("center_uy")]) == m["value"]
