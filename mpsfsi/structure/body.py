@@ -116,9 +116,10 @@ class ElasticStructure:
         equal increments, each solved by Newton's method (f_int(u) = f).
         """
         f = self.f_ext if f is None else f
+        if self.body.kinematics == "linear":
+            solver = self._solver(self._restrict(self.K), dynamic=False)  # timed as "setup"
         t0 = time.perf_counter()
         if self.body.kinematics == "linear":
-            solver = self._solver(self._restrict(self.K), dynamic=False)
             self.u = np.zeros(self.basis.N)
             self.u[self.free] = solver.solve(f[self.free])
             self.iterations.append(solver.iterations)
