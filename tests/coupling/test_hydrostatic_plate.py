@@ -34,3 +34,20 @@ def test_deflection_consistent_with_the_transferred_force(coupled):
     _, q = resolve_params(plate_static.PRESETS, "coarse", {"water_depth": force / (p["a"] * p["b"] * 1000.0 * 9.81)})
     w_static = simulate(plate_static.scene(q), progress=False).probes["center_uy"][-1]
     assert w_coupled == pytest.approx(w_static, rel=0.02)
+
+
+@pytest.mark.parametrize("mode", ["fluid-substeps", "structure-substeps"])
+def test_substep_schedules_advance_both_solvers_to_the_same_time(mode):
+    """k = 2 in either direction of Fig 3: after every cycle both solvers stand at the same time,
+    the run ends at t_end, and the load stays finite."""
+    from mpsfsi import build_scene
+    from mpsfsi.scene import Coupling, Scene
+
+    base = build_scene("hydrostatic-plate", "coarse", l0=0.04, dt=1e-4, t_end=2e-3)
+    scene = Scene(**{**base.__dict__, "coupling": Coupling(k=2, mode=mode)})
+    result = simulate(scene, progress=False)
+    fluid, plate = result.model.fluid, result.model.structures["plate"]
+    assert fluid.time == pytest.approx(2e-3, rel=1e-12)
+    assert plate.time == pytest.approx(fluid.time, rel=1e-12)
+    assert plate.n_steps == (10 if mode == "fluid-substeps" else 40)
+    assert np.all(np.isfinite(result.probes["plate_fluid_force_y"]))
