@@ -177,11 +177,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         args = parser.parse_args(["run", *(argv if argv is not None else sys.argv[1:])])
+    from mpsfsi.errors import DivergenceError
+
     try:
         return args.func(args)
     except ValueError as err:
         print(f"mpsfsi: error: {err}", file=sys.stderr)
         return 2
+    except DivergenceError as err:
+        print(f"mpsfsi: the run diverged: {err}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

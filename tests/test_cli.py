@@ -52,3 +52,17 @@ def test_output_path_is_a_file(tmp_path, capsys):
     f.write_text("")
     assert main(["run", "plate-static", "--out", str(f / "sub")]) == 2
     assert "cannot write there" in capsys.readouterr().err
+
+
+def test_divergence_is_reported_with_exit_code_3(tmp_path, capsys, monkeypatch):
+    """A diverging solve stops the CLI with its message (which step, what to change), exit 3."""
+    from mpsfsi.errors import DivergenceError
+    from mpsfsi.structure.body import ElasticStructure
+
+    def fail(self, f=None):
+        raise DivergenceError("plate, load step 1: Newton did not converge; use more load steps")
+
+    monkeypatch.setattr(ElasticStructure, "solve_static", fail)
+    assert main(["run", "plate-static", "--out", str(tmp_path / "x"), "--no-progress"]) == 3
+    err = capsys.readouterr().err
+    assert "diverged" in err and "load step 1" in err
