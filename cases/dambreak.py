@@ -20,14 +20,19 @@ DATA = Path(__file__).parent / "data"
 G = 9.81
 
 _BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, courant=0.2, dt_max=1e-3,
-             ppe_solver="amg")
+             ppe_solver="amg", re_lap=3.1, gradient="pmin")
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.146 / 40),
     "fine": dict(_BASE, l0=0.146 / 80),
     "coarse-3d": dict(_BASE, dim=3, l0=0.146 / 14.6),
 }
-"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/14.6 = 1 cm, L/2 wide."""
+"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/14.6 = 1 cm, L/2 wide.
+
+The presets use the Laplacian radius 3.1 l0 and the p_j - p_min gradient: with the
+paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surface at
+t = 0.096 s at L/40 (pressure growing 6.5x per step); this pair reached 0.4 s at
+L/20 and L/40."""
 
 
 def scene(p: dict) -> Scene:
@@ -35,7 +40,8 @@ def scene(p: dict) -> Scene:
     dim, L, l0 = p["dim"], p["L"], p["l0"]
     width = round(p["width"] / l0) * l0
     lo = (0.0, 0.0, 0.0)[:dim]
-    params = MPSParams(l0=l0, dim=dim, courant=p["courant"], dt_max=p["dt_max"], ppe_solver=p["ppe_solver"])
+    params = MPSParams(l0=l0, dim=dim, courant=p["courant"], dt_max=p["dt_max"], ppe_solver=p["ppe_solver"],
+                       re_lap=p["re_lap"], gradient=p["gradient"])
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
     fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank)
     return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],

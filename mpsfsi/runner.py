@@ -453,7 +453,8 @@ def _run_fluid(run: _Run, progress: bool) -> int:
     with tqdm(total=scene.t_end, initial=f.time, disable=not progress, desc="physical time", unit="s",
               bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s [{elapsed}<{remaining}]") as bar:
         while f.time < scene.t_end - 1e-12:
-            dt = min(f.stable_dt(), scene.dt, scene.t_end - f.time)
+            remaining = scene.t_end - f.time  # split evenly: no tiny last step (its PPE would be stiff)
+            dt = remaining / np.ceil(remaining / min(f.stable_dt(), scene.dt) - 1e-9)
             run.fluid_step(dt)
             bar.update(dt)
             run.end_of_step(f.time, f.time >= scene.t_end - 1e-12)
