@@ -25,25 +25,29 @@ from mpsfsi.signals import relative_drift
 from mpsfsi.theory import flexural_rigidity, kirchhoff_center_deflection
 
 G = 9.81
-_BASE = dict(plate_static.PRESETS["coarse"], l0=0.02, dt=5e-5, t_end=0.01, k=1, transfer="shape",
-             rho_water=1000.0, courant=0.2)
+_BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape",
+             rho_water=1000.0, courant=0.2, beta2=2e-5)
 PRESETS = {
     "coarse": dict(_BASE),
-    "medium": dict(_BASE, l0=0.01, dt=2.5e-5, t_end=0.02, grid=0.02),
+    "medium": dict(_BASE, l0=0.02, dt=5e-5),
     "paper": dict(_BASE, l0=0.008, dt=2e-5, t_end=0.2, grid=0.01),
 }
-"""``coarse``: l0 = 0.02 (12,000 fluid particles), ~3 minutes on 2 cores;
-``paper``: the paper's l0 = 0.008, dt = 2e-5 and 0.2 s (an overnight run).
+"""``coarse``: l0 = 0.04 (1,500 fluid particles), about a minute on 2 cores;
+``medium``: l0 = 0.02 (12,000); ``paper``: the paper's l0 = 0.008, dt = 2e-5 and
+0.2 s (an overnight run).
 
-The staggered scheme needs dt well below the plate's wet period: at dt = 5e-4 s the
-coarse plate (dry period 0.83 ms) exchanges energy with the fluid unstably
-(added-mass effect), at 5e-5 s it settles smoothly."""
+The plate carries light stiffness-proportional Rayleigh damping (``beta2`` = 2e-5 s:
+4 % of critical at its first dry mode) so that it settles to the static equilibrium
+the benchmark asks for; the dissipated energy is part of the energy balance.
+Without it, the undamped average-acceleration plate and the staggered exchange
+grow an oscillation of the load (measured at l0 = 0.04: load swinging 0-2,400 N
+after 0.05 s); at dt = 5e-4 s the exchange is unstable at once (added mass)."""
 
 
 def scene(p: dict) -> Scene:
     """The scene for resolved parameters ``p``."""
     plate = plate_static.scene(p).bodies[0]
-    plate = type(plate)(**{**plate.__dict__, "pressure": ()})  # the fluid loads it now
+    plate = type(plate)(**{**plate.__dict__, "pressure": (), "rayleigh": (0.0, p["beta2"])})  # fluid loads it
     a, b, H, l0 = p["a"], p["b"], p["water_depth"], p["l0"]
     params = MPSParams(l0=l0, dim=3, rho=p["rho_water"], courant=p["courant"], dt_max=p["dt"])
     top = round(1.25 * H / l0) * l0

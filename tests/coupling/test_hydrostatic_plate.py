@@ -1,4 +1,4 @@
-"""Coupled water column on an elastic plate (reduced: l0 = 0.04, 10 ms)."""
+"""Coupled water column on an elastic plate (coarse preset l0 = 0.04, shortened to 30 ms)."""
 import numpy as np
 import pytest
 
@@ -10,15 +10,16 @@ from mpsfsi.runner import simulate
 
 @pytest.fixture(scope="module")
 def coupled():
-    return run_case("hydrostatic-plate", "coarse", {"l0": 0.04, "dt": 1e-4, "t_end": 0.01}, progress=False)
+    return run_case("hydrostatic-plate", "coarse", {"t_end": 0.03}, progress=False)
 
 
 def test_runs_stably_and_loads_the_plate(coupled):
-    """Finite throughout; the mean load is within 15 % of rho g H a b (the fluid solver's own
-    hydrostatic bias at 15 particle rows is about +10 %); energy drift below 1e-3."""
+    """Finite throughout; the mean load over 15-30 ms is within 5 % of rho g H a b (measured
+    +2.6 %: the load still oscillates about equilibrium; +0.4 % over 30-60 ms); energy drift
+    below 1e-3 (measured 6.3e-4, the fluid's own)."""
     _, _, result, m = coupled
     assert all(np.all(np.isfinite(v)) for v in result.probes.values())
-    assert abs(m["plate_force"].rel_error) < 0.15
+    assert abs(m["plate_force"].rel_error) < 0.05
     assert m["energy_drift"].value < 1e-3
     assert result.sizes["interface_particles"] == 3 * 10 * 10
 
