@@ -28,6 +28,8 @@ class Model:
         Per wetted body beside the fluid.
     moving_slices : dict of str to slice
         Where each interface's particles sit among the fluid's moving particles.
+    coupling_iterations : list of int
+        Iterations of every strongly coupled step.
     """
 
     scene: Scene
@@ -35,6 +37,7 @@ class Model:
     fluid: object = None
     interfaces: dict = field(default_factory=dict)
     moving_slices: dict = field(default_factory=dict)
+    coupling_iterations: list = field(default_factory=list)
 
     @property
     def sizes(self) -> dict:

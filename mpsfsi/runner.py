@@ -288,6 +288,9 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
     timings = {name: dict(s.timings) for name, s in model.structures.items()}
     if model.fluid is not None:
         timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
+    if model.coupling_iterations:
+        its = np.asarray(model.coupling_iterations)
+        timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max())}
     return Result(scene, model, np.array([r["t"] for r in rec.rows]), rec.columns(lambda k: not is_energy(k)),
                   rec.columns(is_energy), wall_before + time.perf_counter() - t0, steps, timings)
 
@@ -461,6 +464,63 @@ def _run_fluid(run: _Run, progress: bool) -> int:
     return f.n_steps
 
 
+def _check_cfl(f, dt_f: float) -> None:
+    limit = f.stable_dt()
+    if limit < dt_f * (1 - 1e-9):
+        raise ValueError(f"scene.dt = {dt_f:g}: above the fluid's CFL limit {limit:.3g} s (Eq 20) at "
+                         f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
+
+
+def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -> int:
+    """One strongly coupled step: repeat fluid then structure from the state at t_n until
+    the interface displacement converges (Aitken relaxation of the guess). Returns the
+    number of iterations."""
+    from mpsfsi.io.checkpoint import fluid_state, restore_fluid
+
+    model, f, cfg = run.model, run.model.fluid, run.model.scene.coupling
+    dim = f.params.dim
+    _check_cfl(f, dt)
+    fluid0, hierarchy = fluid_state(f), f._ppe._M
+    bodies = {name: model.structures[name] for name in model.interfaces}
+    fields = ("u", "v", "a", "_f_prev", "time", "n_steps", "work", "dissipated")
+    state0 = {name: {k: np.copy(getattr(s, k)) for k in fields} for name, s in bodies.items()}
+    u0 = {name: s.u.copy() for name, s in bodies.items()}
+    guess = {name: s.u + dt * s.v for name, s in bodies.items()}  # explicit predictor
+    x0, _ = css.interface_state()
+    omega, r_prev = cfg.relaxation, None
+    for it in range(1, cfg.max_iterations + 1):
+        if it > 1:
+            restore_fluid(f, fluid0)
+            f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
+            for name, s in bodies.items():
+                for k in fields:
+                    setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
+        x1 = np.empty_like(x0)
+        for name, itf in model.interfaces.items():
+            x1[model.moving_slices[name]] = itf.positions(guess[name])
+        f.set_moving(x0[:, :dim], (x1 - x0)[:, :dim] / dt)
+        run.fluid_step(dt)
+        pressures = css.wall_pressures()
+        for name, itf in model.interfaces.items():
+            loads[name] = itf.nodal_forces(pressures[name])
+            bodies[name].step(bodies[name].f_ext + loads[name])
+        r = np.concatenate([bodies[n].u - guess[n] for n in bodies])
+        du = np.concatenate([bodies[n].u - u0[n] for n in bodies])
+        if not np.all(np.isfinite(r)):
+            raise DivergenceError(f"strong coupling diverged in step {cycle} (iteration {it}); lower dt")
+        if np.linalg.norm(r) <= cfg.tol * max(np.linalg.norm(du), 1e-300):
+            return it
+        if r_prev is not None:
+            dr = r - r_prev
+            omega = -omega * float(r_prev @ dr) / max(float(dr @ dr), 1e-300)
+        r_prev = r
+        for name, s in bodies.items():
+            guess[name] = guess[name] + omega * (s.u - guess[name])
+    raise DivergenceError(f"strong coupling did not converge in {cfg.max_iterations} iterations at step {cycle} "
+                          f"(|r| / |du| = {np.linalg.norm(r) / max(np.linalg.norm(du), 1e-300):.2e} > {cfg.tol:g}); "
+                          "raise max_iterations or lower dt")
+
+
 def _run_coupled(run: _Run, progress: bool) -> int:
     """CSS (Fig 3a): k fluid steps with the interface moving at the velocity of t_n,
     then one structure step under the mean interface pressure of those k steps
@@ -480,15 +540,17 @@ def _run_coupled(run: _Run, progress: bool) -> int:
     run.begin()
     fluid_steps = cfg.k if cfg.mode == "fluid-substeps" else 1
     struct_steps = 1 if cfg.mode == "fluid-substeps" else cfg.k
+    iterations = model.coupling_iterations
     for cycle in tqdm(range(run.position + 1, n_cycles + 1), initial=run.position, total=n_cycles,
                       disable=not progress, desc="coupling cycles", unit="cycle"):
+        if cfg.scheme == "aitken":
+            iterations.append(_strong_step(run, css, dt_f, loads, cycle))
+            run.end_of_step(f.time, cycle == n_cycles)
+            continue
         x, v = css.interface_state()
         p_sum = {name: 0.0 for name in model.interfaces}
         for j in range(fluid_steps):
-            limit = f.stable_dt()
-            if limit < dt_f * (1 - 1e-9):
-                raise ValueError(f"scene.dt = {dt_f:g}: above the fluid's CFL limit {limit:.3g} s (Eq 20) at "
-                                 f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
+            _check_cfl(f, dt_f)
             f.set_moving(x[:, : f.params.dim] + j * dt_f * v[:, : f.params.dim], v[:, : f.params.dim])
             run.fluid_step(dt_f)
             for name, p in css.wall_pressures().items():

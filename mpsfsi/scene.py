@@ -346,17 +346,40 @@ class Coupling:
     mode : {'fluid-substeps', 'structure-substeps'}
     transfer : {'shape', 'kernel'}
         Interface transfer (see :mod:`mpsfsi.coupling.interface`).
+    scheme : {'css', 'aitken'}
+        ``'css'``: one fluid and one structure solve per step (explicit, loosely
+        coupled). ``'aitken'``: strong coupling; every step is repeated (fluid from
+        its saved state, then structure) until the interface displacement converges,
+        with Aitken's dynamic relaxation; this cures the added-mass instability of
+        light or strongly loaded structures at the cost of the iterations (k = 1).
+    tol : float
+        Strong coupling converges when |u_new - u_guess| <= tol |u_new - u_n|.
+    max_iterations : int
+    relaxation : float
+        First relaxation factor of Aitken's method, in (0, 1].
     """
 
     k: int = 1
     mode: str = "fluid-substeps"
     transfer: str = "shape"
+    scheme: str = "css"
+    tol: float = 1e-3
+    max_iterations: int = 30
+    relaxation: float = 0.5
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
             _fail("coupling.k", self.k, "must be an integer >= 1")
         _one_of("coupling.mode", self.mode, ("fluid-substeps", "structure-substeps"))
         _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
+        _one_of("coupling.scheme", self.scheme, ("css", "aitken"))
+        if self.scheme == "aitken" and self.k != 1:
+            _fail("coupling.k", self.k, "strong coupling ('aitken') sub-iterates whole steps: use k = 1")
+        _positive("coupling.tol", self.tol)
+        if not (0 < self.relaxation <= 1):
+            _fail("coupling.relaxation", self.relaxation, "must lie in (0, 1]")
+        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
+            _fail("coupling.max_iterations", self.max_iterations, "must be an integer >= 1")
 
 
 @dataclass(frozen=True)

@@ -153,9 +153,11 @@ class Interface:
         return mesh.f2t[0, facet]
 
     # --- positions ------------------------------------------------------------
-    def positions(self) -> np.ndarray:
-        """Current particle positions X + u(X) - d n, shape (n, 3), m."""
-        return self.X + self.displacement() - self.depth[:, None] * self.normal
+    def positions(self, u: np.ndarray | None = None) -> np.ndarray:
+        """Particle positions X + u(X) - d n for the structure's displacement ``u``
+        (default: its current one), shape (n, 3), m."""
+        u = self.structure.u if u is None else u
+        return self.X + self._to_particles(u) - self.depth[:, None] * self.normal
 
     def displacement(self) -> np.ndarray:
         """Particle displacement, shape (n, 3), m."""

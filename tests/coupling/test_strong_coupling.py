@@ -1,0 +1,36 @@
+"""Strong coupling (Aitken) against the added-mass instability of the staggered scheme."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cases import hydrostatic_plate
+from mpsfsi.case import resolve_params
+from mpsfsi.runner import simulate
+from mpsfsi.scene import Coupling
+
+
+def run(scheme):
+    """Undamped plate under 0.6 m of water at dt = 5e-4 s (the plate's dry period is 0.83 ms)."""
+    _, p = resolve_params(hydrostatic_plate.PRESETS, "coarse", {"dt": 5e-4, "t_end": 0.02, "beta2": 0.0})
+    scene = dataclasses.replace(hydrostatic_plate.scene(p), coupling=Coupling(scheme=scheme))
+    result = simulate(scene, progress=False)
+    force = -result.probes["plate_fluid_force_y"]
+    return result, force[result.t >= 0.005]
+
+
+def test_aitken_keeps_the_load_bounded_where_css_does_not():
+    """CSS swings the load far beyond the weight of the water (measured -31..8,936 N over
+    0.06 s); Aitken sub-iterations keep it within 25 % of rho g H a b = 941.76 N, in at most
+    10 iterations per step (measured 5.4 on average)."""
+    css, f_css = run("css")
+    strong, f_strong = run("aitken")
+    weight = 941.76
+    assert np.max(np.abs(f_css - weight)) > 0.5 * weight
+    assert np.max(np.abs(f_strong - weight)) < 0.25 * weight
+    assert strong.timings["coupling"]["iterations_max"] <= 10
+
+
+def test_aitken_refuses_subcycling():
+    with pytest.raises(ValueError, match="coupling.k = 2: strong coupling"):
+        Coupling(k=2, scheme="aitken")
