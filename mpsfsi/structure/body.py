@@ -116,20 +116,20 @@ class ElasticStructure:
         equal increments, each solved by Newton's method (f_int(u) = f).
         """
         f = self.f_ext if f is None else f
+        fr = self.free
         if self.body.kinematics == "linear":
             solver = self._solver(self._restrict(self.K), dynamic=False)  # timed as "setup"
-        t0 = time.perf_counter()
-        if self.body.kinematics == "linear":
+            t0 = time.perf_counter()
             self.u = np.zeros(self.basis.N)
-            self.u[self.free] = solver.solve(f[self.free])
+            self.u[fr] = solver.solve(f[fr])
             self.iterations.append(solver.iterations)
         else:
-            fr = self.free
+            t0 = time.perf_counter()
             x = self.u[fr].copy()
             for i in range(1, self.body.load_steps + 1):
                 fi = f[fr] * i / self.body.load_steps
                 x, its = nonlinear.newton(
-                    lambda y: self._f_int(y)[fr] - fi, lambda y: self._tangent(y),
+                    lambda y: self._f_int(y)[fr] - fi, self._tangent,
                     lambda A, b: self._solver(A, dynamic=False).solve(b), x,
                     np.linalg.norm(fi), self.body.newton_tol, 50, f"{self.body.name}, load step {i}")
                 self.iterations.append(its)
