@@ -7,11 +7,15 @@ One step of :class:`MPSSolver`:
 2. optional pairwise collision model (velocity and position corrections);
 3. particle number density n* (Eq 9) and free surface (Eqs 10-11);
 4. PPE with the mixed source term (Eq 8), p = 0 on the free surface, fluid and wall
-   particles unknown; ghost pressures interpolated (``operator_kernels.ghost_pressure``);
+   particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
+   p_j = p_i + rho / dt (u*_i - u_j) . (r_j - r_i), folded into the right-hand side
+   (``ppe_kernels.ghost_source``);
 5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*).
 
-Ghost particles take the kernel-weighted pressure of their fluid and wall neighbours,
-each shifted hydrostatically to the ghost's position (exact at rest). The collision
+For the corrector and the output, ghost particles take the kernel-weighted pressure of
+their fluid and wall neighbours, each shifted hydrostatically to the ghost's position
+(``operator_kernels.ghost_pressure``; exact at rest), which is not the same closure as
+the PPE's mirror: a known inconsistency between the PPE and the gradient. The collision
 model and the clamping of negative pressures are on by default: without them a 2D
 tank at rest gains kinetic energy until particles escape (a surface particle drifts
 onto an interior one and is expelled by the 1/r of Eq 4), with them it settles.
