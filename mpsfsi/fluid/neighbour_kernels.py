@@ -10,7 +10,7 @@ Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in
 import numba
 import numpy as np
 
-from ._jit import njit, prange
+from ._jit import njit, njit_inline, prange
 
 BAD_POSITION = 1
 """Status of :func:`bin_particles`: a position is NaN or infinite."""
@@ -19,6 +19,16 @@ BAD_POSITION = 1
 def thread_count() -> int:
     """Number of threads the parallel kernels run on."""
     return numba.get_num_threads()
+
+
+@njit_inline
+def dist2(x, i, j):
+    """Squared distance |r_j - r_i|^2 between particles i and j, m2."""
+    d2 = 0.0
+    for d in range(x.shape[1]):
+        t = x[j, d] - x[i, d]
+        d2 += t * t
+    return d2
 
 
 @njit
@@ -107,7 +117,7 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
     overflow : int
         Number of particles whose neighbours did not fit; 0 if all fit.
     """
-    n, dim = x.shape
+    n = x.shape[0]
     cap = nbr.shape[1]
     r2 = radius * radius
     overflow = 0
@@ -125,11 +135,7 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
                         j = sorted_idx[s]
                         if j == i:
                             continue
-                        d2 = 0.0
-                        for d in range(dim):
-                            t = x[j, d] - x[i, d]
-                            d2 += t * t
-                        if d2 < r2:
+                        if dist2(x, i, j) < r2:
                             if k < cap:
                                 nbr[i, k] = j
                             k += 1
@@ -157,7 +163,7 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
     overflow : int
         Number of particles whose sub-list did not fit; 0 if all fit.
     """
-    n, dim = x.shape
+    n = x.shape[0]
     cap = out_nbr.shape[1]
     r2 = radius * radius
     overflow = 0
@@ -165,11 +171,7 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
         k = 0
         for s in range(cnt[i]):
             j = nbr[i, s]
-            d2 = 0.0
-            for d in range(dim):
-                t = x[j, d] - x[i, d]
-                d2 += t * t
-            if d2 < r2:
+            if dist2(x, i, j) < r2:
                 if k < cap:
                     out_nbr[i, k] = j
                 k += 1
