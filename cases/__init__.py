@@ -8,6 +8,7 @@ CASES = {
     "hydrostatic-plate": "hydrostatic_plate",
     "forced-plate": "forced_plate",
     "cantilever-large": "cantilever_large",
+    "dambreak-gate": "dambreak_gate",
 }
 """Case name (as on the command line) -> module in this package."""
 

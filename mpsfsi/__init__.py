@@ -11,8 +11,8 @@ Public API::
 from mpsfsi.case import Metric, load_case, run_case
 from mpsfsi.io.run_folder import load
 from mpsfsi.runner import Result, simulate
-from mpsfsi.scene import (BoxMesh, ElasticBody, Material, MeshFile, PointProbe, Scene,
-                          load_scene)
+from mpsfsi.scene import (BoxMesh, ElasticBody, Fluid, FluidBlock, Material, MeshFile, PointProbe, Scene,
+                          Tank, Wall, load_scene)
 
 __version__ = "0.1.0"
 
@@ -25,5 +25,6 @@ def build_scene(case: str, preset: str | None = None, **overrides) -> Scene:
     return module.scene(resolve_params(module.PRESETS, preset, overrides)[1])
 
 
-__all__ = ["BoxMesh", "ElasticBody", "Material", "MeshFile", "Metric", "PointProbe", "Result",
-           "Scene", "build_scene", "load", "load_case", "load_scene", "run_case", "simulate"]
+__all__ = ["BoxMesh", "ElasticBody", "Fluid", "FluidBlock", "Material", "MeshFile", "Metric", "PointProbe",
+           "Result", "Scene", "Tank", "Wall", "build_scene", "load", "load_case", "load_scene", "run_case",
+           "simulate"]

@@ -30,6 +30,9 @@ class Model:
         Where each interface's particles sit among the fluid's moving particles.
     coupling_iterations : list of int
         Iterations of every strongly coupled step.
+    fluid_depth : float, m
+        Width in z that a 2D fluid's energies (J/m) count over in the system energy:
+        that of the wetted slabs (1 m in 3D, or 2D without a body).
     """
 
     scene: Scene
@@ -38,6 +41,7 @@ class Model:
     interfaces: dict = field(default_factory=dict)
     moving_slices: dict = field(default_factory=dict)
     coupling_iterations: list = field(default_factory=list)
+    fluid_depth: float = 1.0
 
     @property
     def sizes(self) -> dict:
@@ -72,26 +76,28 @@ def _build_fluid(model: Model) -> None:
     from scipy.spatial import cKDTree
 
     from mpsfsi.coupling.interface import Interface
-    from mpsfsi.fluid import MOVING, MOVING_GHOST, MPSSolver, Particles, box_tank, fluid_block
+    from mpsfsi.fluid import MOVING, MOVING_GHOST, MPSSolver, Particles, box_tank, fluid_block, rigid_wall
 
     scene, fl = model.scene, model.scene.fluid
     P, dim = fl.params, fl.dim
-    tank = box_tank(fl.tank.lo, fl.tank.hi, P.l0, open_top=fl.tank.open_top)
+    tank = Particles.concatenate(box_tank(fl.tank.lo, fl.tank.hi, P.l0, open_top=fl.tank.open_top),
+                                 *(rigid_wall(w.lo, w.hi, P.l0, fl.tank.lo) for w in fl.walls))
     blocks = [fluid_block(b.lo, b.hi, P.l0, tank=(fl.tank.lo, fl.tank.hi)) for b in fl.blocks]
     moving = []
     wetted = [b for b in scene.bodies if b.wetted]
-    if wetted and dim != 3:
-        raise ValueError(f"fluid.params.dim = {dim}: coupling a 2D fluid to an elastic body is not "
-                         "available yet; use dim = 3")
+    origin = np.zeros(3)
+    origin[:dim] = fl.tank.lo
     start = 0
     for body in wetted:
-        itf = Interface(model.structures[body.name], body.wetted, P.l0, origin=np.asarray(fl.tank.lo),
-                        transfer=scene.coupling.transfer, re_grad=P.re_grad)
+        itf = Interface(model.structures[body.name], body.wetted, P.l0, origin=origin,
+                        transfer=scene.coupling.transfer, re_grad=P.re_grad, dim=dim)
         model.interfaces[body.name] = itf
         model.moving_slices[body.name] = slice(start, start + len(itf.X))
         start += len(itf.X)
         kinds = np.where(itf.layer == 0, MOVING, MOVING_GHOST).astype(np.int8)
-        moving.append(Particles(itf.positions(), kinds))
+        moving.append(Particles(itf.positions()[:, :dim], kinds))
+        if dim == 2:
+            model.fluid_depth = itf.area / P.l0
     # rigid walls give way where a body stands: drop tank particles inside a body or on an interface particle
     keep = np.ones(tank.n, dtype=bool)
     for body in scene.bodies:

@@ -16,7 +16,7 @@ from tqdm.auto import tqdm
 from mpsfsi.errors import DivergenceError
 from mpsfsi.io.summary import is_energy
 from mpsfsi.model import Model, build
-from mpsfsi.scene import FrontProbe, HeightProbe, InterfaceProbe, PointProbe, PressureProbe, Scene
+from mpsfsi.scene import FrontProbe, HeightProbe, InterfaceProbe, LeakProbe, PointProbe, PressureProbe, Scene
 
 
 @dataclass
@@ -121,6 +121,11 @@ class _Recorder:
 
                 gauge = probe.gauge[0] if len(probe.gauge) == 1 else probe.gauge
                 row[f"{probe.name}_h"] = water_height(fluid_state, gauge, m.fluid.params.l0, probe.y_floor)
+            elif isinstance(probe, LeakProbe):
+                from mpsfsi.fluid import FLUID
+
+                x = fluid_state.x[fluid_state.kind == FLUID]
+                row[f"{probe.name}_n"] = m.interfaces[probe.body].leaked(x)
         for name, f in self.loads.items():
             comps = m.structures[name].basis.split_indices()
             row.update({f"{name}_fluid_force_{c}": float(f[idx].sum()) for c, idx in zip("xyz", comps)})
@@ -132,7 +137,7 @@ class _Recorder:
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
             row["fluid_potential"] = m.fluid.potential_energy()
-            system += row["fluid_kinetic"] + row["fluid_potential"]
+            system += m.fluid_depth * (row["fluid_kinetic"] + row["fluid_potential"])
             row["system_total"] = system
         self.rows.append(row)
         periodic = self.frame_due.interval > 0 and self.frame_due(t)
@@ -193,11 +198,14 @@ class _Coupled:
     def wall_pressures(self) -> dict[str, np.ndarray]:
         """Pressure of each body's wall-layer particles at their host facet point, Pa.
 
+        The PPE's pressure, before negative values are clamped (a suction holds a
+        wall back as a pressure pushes it).
+
         The wall particle sits l0/2 behind the facet; the normal pressure gradient at
         a wall is rho g . n (Neumann condition of the PPE at rest), so the facet
         value is p_wall + (l0/2) rho g . n.
         """
-        p_all = self.model.fluid.particles.p[self.moving_ids]
+        p_all = self.model.fluid.ppe_pressure[self.moving_ids]
         out = {}
         for name, itf in self.model.interfaces.items():
             sl = self.model.moving_slices[name]
@@ -326,6 +334,7 @@ class _Run:
         self.position = 0        # steps (coupling cycles) done
         self.due = _Sampler(model.scene.output_interval)
         self.amg_matrix = None   # the PPE matrix the fluid's AMG hierarchy was built from
+        self.quasi_newton = _QuasiNewton(model.scene.coupling.reuse)  # IQN-ILS history
         self.wall_before = 0.0   # wall time of the earlier sessions of a resumed run, s
         self.interrupted = False
         self._saved = None
@@ -471,10 +480,52 @@ def _check_cfl(f, dt_f: float) -> None:
                          f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
 
 
+class _QuasiNewton:
+    """IQN-ILS (Degroote et al. 2009): the next guess x = x~ + W c, where c minimises
+    |V c + r| over the differences V of residuals r = x~ - x and W of outputs x~
+    of this step's iterations and of the last ``reuse`` steps'."""
+
+    def __init__(self, reuse: int):
+        self.reuse = reuse
+        self.old: list[tuple[np.ndarray, np.ndarray]] = []  # (V, W) of earlier steps
+
+    def start(self) -> None:
+        self.outputs, self.residuals = [], []
+
+    def next_guess(self, x: np.ndarray, out: np.ndarray, omega: float) -> np.ndarray | None:
+        """The next input from input ``x`` and output ``out``; None if no data yet."""
+        self.outputs.append(out)
+        self.residuals.append(out - x)
+        V, W = self._differences()
+        if V is None:
+            return None
+        c = np.linalg.lstsq(V, -self.residuals[-1], rcond=1e-10)[0]
+        return out + W @ c
+
+    def _differences(self):
+        r, o = self.residuals, self.outputs
+        cols = [(r[-1] - r[i], o[-1] - o[i]) for i in range(len(r) - 1)]
+        V = [np.stack([v for v, _ in cols], axis=1)] if cols else []
+        W = [np.stack([w for _, w in cols], axis=1)] if cols else []
+        V += [v for v, _ in self.old]
+        W += [w for _, w in self.old]
+        if not V:
+            return None, None
+        return np.concatenate(V, axis=1), np.concatenate(W, axis=1)
+
+    def finish(self) -> None:
+        """Keep this step's differences for the next ``reuse`` steps."""
+        r, o = self.residuals, self.outputs
+        if len(r) > 1 and self.reuse > 0:
+            V = np.stack([r[i + 1] - r[i] for i in range(len(r) - 1)], axis=1)
+            W = np.stack([o[i + 1] - o[i] for i in range(len(o) - 1)], axis=1)
+            self.old = [(V, W)] + self.old[: self.reuse - 1]
+
+
 def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -> int:
     """One strongly coupled step: repeat fluid then structure from the state at t_n until
-    the interface displacement converges (Aitken relaxation of the guess). Returns the
-    number of iterations."""
+    the structure's displacement converges, the guess updated by Aitken relaxation or
+    IQN-ILS (``scene.coupling.scheme``). Returns the number of iterations."""
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
     model, f, cfg = run.model, run.model.fluid, run.model.scene.coupling
@@ -482,12 +533,17 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
     _check_cfl(f, dt)
     fluid0, hierarchy = fluid_state(f), f._ppe._M
     bodies = {name: model.structures[name] for name in model.interfaces}
+    names = list(bodies)
+    sizes = np.cumsum([0] + [bodies[n].basis.N for n in names])
     fields = ("u", "v", "a", "_f_prev", "time", "n_steps", "work", "dissipated")
     state0 = {name: {k: np.copy(getattr(s, k)) for k in fields} for name, s in bodies.items()}
-    u0 = {name: s.u.copy() for name, s in bodies.items()}
-    guess = {name: s.u + dt * s.v for name, s in bodies.items()}  # explicit predictor
+    u0 = np.concatenate([bodies[n].u for n in names])
+    guess = np.concatenate([bodies[n].u + dt * bodies[n].v for n in names])  # explicit predictor
     x0, _ = css.interface_state()
     omega, r_prev = cfg.relaxation, None
+    qn = run.quasi_newton if cfg.scheme == "iqn-ils" else None
+    if qn is not None:
+        qn.start()
     for it in range(1, cfg.max_iterations + 1):
         if it > 1:
             restore_fluid(f, fluid0)
@@ -496,29 +552,34 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
                 for k in fields:
                     setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
         x1 = np.empty_like(x0)
-        for name, itf in model.interfaces.items():
-            x1[model.moving_slices[name]] = itf.positions(guess[name])
+        for i, (name, itf) in enumerate(model.interfaces.items()):
+            x1[model.moving_slices[name]] = itf.positions(guess[sizes[i]:sizes[i + 1]])
         f.set_moving(x0[:, :dim], (x1 - x0)[:, :dim] / dt)
         run.fluid_step(dt)
         pressures = css.wall_pressures()
         for name, itf in model.interfaces.items():
             loads[name] = itf.nodal_forces(pressures[name])
             bodies[name].step(bodies[name].f_ext + loads[name])
-        r = np.concatenate([bodies[n].u - guess[n] for n in bodies])
-        du = np.concatenate([bodies[n].u - u0[n] for n in bodies])
+        out = np.concatenate([bodies[n].u for n in names])
+        r = out - guess
         if not np.all(np.isfinite(r)):
             raise DivergenceError(f"strong coupling diverged in step {cycle} (iteration {it}); lower dt")
-        if np.linalg.norm(r) <= cfg.tol * max(np.linalg.norm(du), 1e-300):
+        if np.linalg.norm(r) <= cfg.tol * max(np.linalg.norm(out - u0), 1e-300):
+            if qn is not None:
+                qn.finish()
             return it
+        if qn is not None:
+            new = qn.next_guess(guess, out, omega)
+            guess = new if new is not None else guess + omega * r
+            continue
         if r_prev is not None:
             dr = r - r_prev
             omega = -omega * float(r_prev @ dr) / max(float(dr @ dr), 1e-300)
         r_prev = r
-        for name, s in bodies.items():
-            guess[name] = guess[name] + omega * (s.u - guess[name])
+        guess = guess + omega * r
     raise DivergenceError(f"strong coupling did not converge in {cfg.max_iterations} iterations at step {cycle} "
-                          f"(|r| / |du| = {np.linalg.norm(r) / max(np.linalg.norm(du), 1e-300):.2e} > {cfg.tol:g}); "
-                          "raise max_iterations or lower dt")
+                          f"(|r| / |du| = {np.linalg.norm(r) / max(np.linalg.norm(out - u0), 1e-300):.2e} > "
+                          f"{cfg.tol:g}); raise max_iterations or lower dt")
 
 
 def _run_coupled(run: _Run, progress: bool) -> int:
@@ -543,7 +604,7 @@ def _run_coupled(run: _Run, progress: bool) -> int:
     iterations = model.coupling_iterations
     for cycle in tqdm(range(run.position + 1, n_cycles + 1), initial=run.position, total=n_cycles,
                       disable=not progress, desc="coupling cycles", unit="cycle"):
-        if cfg.scheme == "aitken":
+        if cfg.scheme != "css":
             iterations.append(_strong_step(run, css, dt_f, loads, cycle))
             run.end_of_step(f.time, cycle == n_cycles)
             continue

@@ -26,8 +26,8 @@ from mpsfsi.fluid.params import MPSParams
 ELEMENTS = ("Hex1", "HexS2", "Hex2")
 SUPPORT_MODELS = ("lateral-faces", "bottom-edges")
 BOX_GEOMETRIES = ("plate", "gate")
-WETTED_AXIS = {"plate": 1, "gate": 0}
-"""Normal axis of the ``wetted`` face of each geometry (``meshes/*.geo``)."""
+WETTED_SIDE = {"plate": (1, 1), "gate": (0, -1)}
+"""Normal axis and outward sign of the ``wetted`` face of each geometry (``meshes/*.geo``)."""
 
 
 def _fail(field_name: str, value, why: str) -> None:
@@ -268,8 +268,21 @@ class Tank:
 
 
 @dataclass(frozen=True)
+class Wall:
+    """A rigid obstacle in the tank, ``lo`` to ``hi`` (m; 2 or 3 coordinates as the fluid's dim).
+
+    Filled with particles on the fluid's lattice: the outermost layer are wall
+    particles, the ones inside ghosts. It must be at least l0 thick along every
+    axis; 3 l0 gives the wall and two ghost layers of Fig 2.
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Fluid:
-    """The MPS fluid of a scene: water blocks in a tank.
+    """The MPS fluid of a scene: water blocks in a tank, with rigid walls inside it.
 
     Parameters
     ----------
@@ -277,16 +290,19 @@ class Fluid:
         Spacing l0, dimension, rho, nu and the numerical parameters (Eqs 3-11, 20).
     blocks : tuple of FluidBlock
     tank : Tank
+    walls : tuple of Wall
     """
 
     params: MPSParams
     blocks: tuple[FluidBlock, ...]
     tank: Tank
+    walls: tuple[Wall, ...] = ()
 
     def __post_init__(self):
         dim, l0 = self.params.dim, self.params.l0
         t_lo, t_hi = self.tank.lo, self.tank.hi
-        for name, box in [("tank", self.tank)] + [(f"blocks[{i}]", b) for i, b in enumerate(self.blocks)]:
+        boxes = [("tank", self.tank)] + [(f"blocks[{i}]", b) for i, b in enumerate(self.blocks)]
+        for name, box in boxes + [(f"walls[{i}]", w) for i, w in enumerate(self.walls)]:
             _vector(f"fluid.{name}.lo", box.lo, dim)
             _vector(f"fluid.{name}.hi", box.hi, dim)
             size = [h - lo for lo, h in zip(box.lo, box.hi)]
@@ -299,10 +315,14 @@ class Fluid:
         if not (100.0 <= self.params.rho <= 2e4):
             _fail("fluid.params.rho", self.params.rho, "is outside 100..20,000 kg/m3: give the density in kg/m3 "
                   "(water: 1000, not 1.0)")
-        for i, b in enumerate(self.blocks):
+        for name, b in boxes[1:] + [(f"walls[{i}]", w) for i, w in enumerate(self.walls)]:
             if any(lo < tl - 1e-9 * l0 or hi > th + 1e-9 * l0 for lo, hi, tl, th in zip(b.lo, b.hi, t_lo, t_hi)):
-                _fail(f"fluid.blocks[{i}]", (b.lo, b.hi),
+                _fail(f"fluid.{name}", (b.lo, b.hi),
                       f"is not inside the tank's inner box {t_lo} to {t_hi}; move it or enlarge the tank")
+        for i, w in enumerate(self.walls):
+            for j, b in enumerate(self.blocks):
+                if _overlap((w.lo, w.hi), (b.lo, b.hi)):
+                    _fail(f"fluid.walls[{i}]", (w.lo, w.hi), f"overlaps fluid.blocks[{j}]; move one of them")
 
     @property
     def dim(self) -> int:
@@ -335,6 +355,20 @@ class HeightProbe:
 
 
 @dataclass(frozen=True)
+class LeakProbe:
+    """Fluid that got through a wetted body: column ``NAME_n``, a particle count.
+
+    Counts fluid particles behind the far (second ghost) layer of the body's
+    interface particles, right behind it (within 2 l0 of one of them) and more
+    than 2 l0 above its lowest wall-layer particle, where no water can be unless
+    it passed through the body (water flowing under a gate's free end stays below).
+    """
+
+    name: str
+    body: str
+
+
+@dataclass(frozen=True)
 class Coupling:
     """Conventional serial staggered coupling (Fig 3) of the fluid and wetted bodies.
 
@@ -346,17 +380,22 @@ class Coupling:
     mode : {'fluid-substeps', 'structure-substeps'}
     transfer : {'shape', 'kernel'}
         Interface transfer (see :mod:`mpsfsi.coupling.interface`).
-    scheme : {'css', 'aitken'}
+    scheme : {'css', 'aitken', 'iqn-ils'}
         ``'css'``: one fluid and one structure solve per step (explicit, loosely
-        coupled). ``'aitken'``: strong coupling; every step is repeated (fluid from
-        its saved state, then structure) until the interface displacement converges,
-        with Aitken's dynamic relaxation; this cures the added-mass instability of
-        light or strongly loaded structures at the cost of the iterations (k = 1).
+        coupled). ``'aitken'`` and ``'iqn-ils'``: strong coupling; every step is
+        repeated (fluid from its saved state, then structure) until the structure's
+        displacement converges, the next guess from Aitken's dynamic relaxation or
+        from the interface quasi-Newton inverse Jacobian fitted by least squares
+        to the iterations of this and the last ``reuse`` steps (IQN-ILS, Degroote
+        et al. 2009); this cures the added-mass instability of light or strongly
+        loaded structures at the cost of the iterations (k = 1).
     tol : float
         Strong coupling converges when |u_new - u_guess| <= tol |u_new - u_n|.
     max_iterations : int
     relaxation : float
-        First relaxation factor of Aitken's method, in (0, 1].
+        First relaxation factor of Aitken's method (and IQN-ILS's first step), in (0, 1].
+    reuse : int
+        Earlier steps whose iterations IQN-ILS keeps in its least-squares fit.
     """
 
     k: int = 1
@@ -366,15 +405,18 @@ class Coupling:
     tol: float = 1e-3
     max_iterations: int = 30
     relaxation: float = 0.5
+    reuse: int = 8
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
             _fail("coupling.k", self.k, "must be an integer >= 1")
         _one_of("coupling.mode", self.mode, ("fluid-substeps", "structure-substeps"))
         _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
-        _one_of("coupling.scheme", self.scheme, ("css", "aitken"))
-        if self.scheme == "aitken" and self.k != 1:
-            _fail("coupling.k", self.k, "strong coupling ('aitken') sub-iterates whole steps: use k = 1")
+        _one_of("coupling.scheme", self.scheme, ("css", "aitken", "iqn-ils"))
+        if self.scheme != "css" and self.k != 1:
+            _fail("coupling.k", self.k, f"strong coupling ({self.scheme!r}) sub-iterates whole steps: use k = 1")
+        if not isinstance(self.reuse, int) or self.reuse < 0:
+            _fail("coupling.reuse", self.reuse, "must be an integer >= 0")
         _positive("coupling.tol", self.tol)
         if not (0 < self.relaxation <= 1):
             _fail("coupling.relaxation", self.relaxation, "must lie in (0, 1]")
@@ -404,7 +446,7 @@ class InterfaceProbe:
         _one_of(f"probe {self.name}.transfer", self.transfer, ("shape", "kernel"))
 
 
-Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe | InterfaceProbe
+Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe | InterfaceProbe | LeakProbe
 
 
 @dataclass(frozen=True)
@@ -415,7 +457,7 @@ class Scene:
     ----------
     bodies : tuple of ElasticBody
     fluid : Fluid or None
-    probes : tuple of PointProbe, PressureProbe, FrontProbe, HeightProbe
+    probes : tuple of PointProbe, PressureProbe, FrontProbe, HeightProbe, InterfaceProbe, LeakProbe
     coupling : Coupling
         How wetted bodies and the fluid exchange data (used only when both exist).
     analysis : {'static', 'dynamic'}
@@ -467,6 +509,8 @@ class Scene:
                 _one_of(f"probe {p.name}.body", p.body, names)
             elif self.fluid is None:
                 _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")
+            elif isinstance(p, LeakProbe):
+                _one_of(f"probe {p.name}.body", p.body, [b.name for b in self.bodies if b.wetted])
             elif isinstance(p, PressureProbe):
                 _vector(f"probe {p.name}.point", p.point, self.fluid.dim)
         boxes = [b for b in self.bodies if isinstance(b.mesh, BoxMesh)]
@@ -475,30 +519,39 @@ class Scene:
                 if _overlap(_box(a.mesh), _box(b.mesh)):
                     _fail(f"{b.name}.mesh.origin", b.mesh.origin, f"body {b.name!r} overlaps body {a.name!r}; "
                           "move one of them")
-        if self.fluid is not None and self.fluid.dim == 3:
+        if self.fluid is not None:
             for b in boxes:
                 self._check_body_clear_of_water(b)
                 if b.wetted:
                     self._check_wall_model_seals(b)
 
     def _check_wall_model_seals(self, body: ElasticBody) -> None:
-        """The interface's wall + two ghost layers (2.5 l0 deep) must fit inside a body whose
-        far side faces the tank's interior (a gate), else fluid there would meet them."""
-        l0 = self.fluid.params.l0
-        axis = WETTED_AXIS[body.mesh.geometry]
+        """The interface's wall + two ghost layers stand 3 l0 deep behind the wetted face.
+
+        Behind a body thinner than 3 l0 they stand out past its dry face, which seals a
+        gate with a dry far side; water already there would be pierced by them.
+        """
+        l0, dim = self.fluid.params.l0, self.fluid.dim
+        axis, side = WETTED_SIDE[body.mesh.geometry]
+        lo, hi = (list(c[:dim]) for c in _box(body.mesh))
+        face = hi[axis] if side > 0 else lo[axis]
+        lo[axis], hi[axis] = sorted((face, face - side * 3 * l0))
         thickness = body.mesh.size[axis]
-        lo, hi = body.mesh.origin[axis], body.mesh.origin[axis] + thickness
-        inside = self.fluid.tank.lo[axis] < lo and hi < self.fluid.tank.hi[axis]
-        if inside and thickness < 3 * l0 * (1 - 1e-9):
-            _fail("fluid.params.l0", l0, f"the wall model needs 3 particle layers (3 l0 = {3 * l0:g} m) inside "
-                  f"body {body.name!r}, which is {thickness:g} m thick behind its wetted face; use l0 <= "
-                  f"{thickness / 3:g} m")
+        for i, blk in enumerate(self.fluid.blocks):
+            if _overlap((lo, hi), (blk.lo, blk.hi)):
+                _fail("fluid.params.l0", l0, f"the wall model's 3 particle layers (3 l0 = {3 * l0:g} m) behind the "
+                      f"wetted face of body {body.name!r} ({thickness:g} m thick) reach into fluid.blocks[{i}] on "
+                      f"its far side; use l0 <= {thickness / 3:g} m or keep that side dry")
 
     def _check_body_clear_of_water(self, body: ElasticBody) -> None:
-        box = _box(body.mesh)
+        dim = self.fluid.dim
+        box = tuple(c[:dim] for c in _box(body.mesh))
         for i, blk in enumerate(self.fluid.blocks):
             if _overlap(box, (blk.lo, blk.hi)):
                 _fail(f"fluid.blocks[{i}]", (blk.lo, blk.hi), f"overlaps body {body.name!r} ({box[0]} to {box[1]})")
+        for i, w in enumerate(self.fluid.walls):
+            if _overlap(box, (w.lo, w.hi)):
+                _fail(f"fluid.walls[{i}]", (w.lo, w.hi), f"overlaps body {body.name!r} ({box[0]} to {box[1]})")
 
     def body(self, name: str) -> ElasticBody:
         """The body called ``name``."""

@@ -3,7 +3,7 @@ import pytest
 
 from mpsfsi import build_scene, simulate
 from mpsfsi.fluid.params import MPSParams
-from mpsfsi.scene import BoxMesh, ElasticBody, Fluid, FluidBlock, Material, Scene, Tank
+from mpsfsi.scene import BoxMesh, ElasticBody, Fluid, FluidBlock, Material, Scene, Tank, Wall
 
 ALU = dict(rho=2700.0, E=67.5e9, nu=0.34)
 
@@ -52,13 +52,25 @@ def test_fluid_overlapping_a_body():
 
 
 def test_body_too_thin_for_the_wall_model():
-    """A gate of 4 mm inside the tank cannot hold 3 particle layers of 20 mm behind its
-    wetted face: the ghost layers would stand in the water on its dry side."""
+    """A 4 mm baffle with water on both sides cannot hold the 3 particle layers (60 mm at
+    l0 = 0.02) behind its wetted face: they would stand in the water on its far side.
+    With that side dry the same baffle is accepted (the layers seal it)."""
     gate = ElasticBody("gate", BoxMesh((0.004, 0.2, 0.4), (1, 4, 4), (0.5, 0.1, 0.0), "gate"), Material(**ALU),
                        clamped=("clamped",), wetted=("wetted",))
     tank = ((0.0, 0.0, 0.0), (1.0, 0.8, 0.4))
-    with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.02: the wall model needs 3 particle layers"):
-        Scene(bodies=(gate,), fluid=water(tank=tank), dt=1e-4, t_end=1e-3)
+    both_sides = Fluid(MPSParams(l0=0.02, dim=3), (FluidBlock((0.0, 0.0, 0.0), (0.5, 0.6, 0.4)),
+                                                    FluidBlock((0.52, 0.0, 0.0), (1.0, 0.6, 0.4))), Tank(*tank))
+    with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.02: the wall model's 3 particle layers .* reach "
+                                         r"into fluid.blocks\[1\] on its far side; use l0 <= 0.00133333"):
+        Scene(bodies=(gate,), fluid=both_sides, dt=1e-4, t_end=1e-3)
+    Scene(bodies=(gate,), fluid=water(block=((0.0, 0.0, 0.0), (0.5, 0.6, 0.4)), tank=tank), dt=1e-4, t_end=1e-3)
+
+
+def test_rigid_wall_overlapping_the_water():
+    wall = Wall((0.3, 0.0, 0.0), (0.35, 0.8, 0.4))
+    with pytest.raises(ValueError, match=r"fluid.walls\[0\] = .*overlaps fluid.blocks\[0\]"):
+        Fluid(MPSParams(l0=0.02, dim=3), (FluidBlock((0.0, 0.0, 0.0), (0.4, 0.6, 0.4)),),
+              Tank((0.0, 0.0, 0.0), (0.4, 0.8, 0.4)), walls=(wall,))
 
 
 def test_fixed_dt_above_the_cfl_limit():

@@ -4,7 +4,15 @@ The interface is the body's wetted facets (a Gmsh physical group). Interface
 particles (one wall layer and two ghost layers, Fig 2) are seeded behind those
 facets only, on the fluid's lattice of spacing l0, and each remembers its host
 facet point X (the projection on the facet) and its depth d behind the facet:
-its position is X + u(X) - d n.
+its position is x(X) - d n(X), with x(X) = X + u(X) the deformed facet point and
+n(X) the current direction of the material fibre through the body's first element
+behind it (so the layers turn with a gate that bends through large angles). The
+layers are 3 l0 deep whatever the body's thickness: behind a body thinner than
+that they stand out past its dry face, and the fluid sees a wall 3 l0 thick.
+
+In a 2D fluid (D = 2, the x-y plane) the body is a slab one or more elements deep
+in z, held in plane strain by symmetry supports on its z faces; the particles sit
+on the slab's mid-plane and each stands for a strip l0 high and as wide as the slab.
 
 Two transfers are offered, both built once as sparse operators (the interface
 moves by micrometres to millimetres, far less than l0):
@@ -63,6 +71,8 @@ class Interface:
     transfer : {'shape', 'kernel'}
     re_grad : float, in units of l0
         Gradient radius; r_ei = 0.5 re_grad l0 (Eq 26).
+    dim : {2, 3}
+        Dimension of the fluid; in 2D the wetted face must be normal to x or y.
 
     Attributes
     ----------
@@ -73,28 +83,40 @@ class Interface:
     layer : ndarray, shape (n,), int
         0 for the wall layer, 1 and 2 for the ghost layers.
     normal : ndarray, shape (3,)
-        Outward unit normal of the wetted face (into the fluid).
+        Outward unit normal of the undeformed wetted face (into the fluid).
     area : float, m2
-        Facet area each wall-layer particle stands for (l0^2).
+        Facet area each wall-layer particle stands for (l0^2; l0 times the slab's
+        width in 2D).
     """
 
     def __init__(self, structure, wetted: tuple[str, ...], l0: float, origin=(0.0, 0.0, 0.0),
-                 transfer: str = "shape", re_grad: float = 2.1):
+                 transfer: str = "shape", re_grad: float = 2.1, dim: int = 3):
         if transfer not in TRANSFERS:
             raise ValueError(f"transfer = {transfer!r}: must be one of {', '.join(TRANSFERS)}")
+        if dim not in (2, 3):
+            raise ValueError(f"dim = {dim!r}: must be 2 or 3")
         self.structure = structure
         self.l0 = float(l0)
         self.transfer = transfer
+        self.dim = dim
         self.rei = 0.5 * re_grad * self.l0
         mesh = structure.mesh
         self.facets = np.concatenate([mesh.boundaries[name] for name in wetted])
         self.axis, self.normal = self._plane_normal(mesh, self.facets, wetted)
+        if self.axis >= dim:
+            raise ValueError(f"wetted = {wetted!r}: a 2D fluid lies in the x-y plane; the wetted face must be "
+                             "normal to x or y")
         self.X, self.depth, self.layer = self._seed(mesh, np.asarray(origin, float))
-        self.area = self.l0**2
+        pts = mesh.p[:, mesh.facets[:, self.facets].ravel()]
+        self.area = self.l0 ** (dim - 1) * (np.ptp(pts[2]) if dim == 2 else 1.0)
         basis = structure.basis
-        # shape-function operator: u at X, rows grouped by component (3 n)
+        # shape-function operators, rows grouped by component (3 n): u at X, and u at
+        # the point one host element deep behind X (the fibre that gives n(X))
         self.cells = self._host_cells(mesh)
         self.P = probes_in(basis, self.X.T, self.cells)
+        cell_depth = np.ptp(mesh.p[self.axis][mesh.t[:, self.cells]], axis=0)
+        self.fibre = cell_depth[:, None] * self.normal
+        self.P_fibre = probes_in(basis, (self.X - self.fibre).T, self.cells)
         self.wall = np.nonzero(self.layer == 0)[0]
         if transfer == "kernel":
             self._build_kernel_operators(mesh, basis)
@@ -121,6 +143,9 @@ class Interface:
         plane = [d for d in range(3) if d != axis]
         axes = []
         for d in plane:
+            if d >= self.dim:  # 2D: the slab's mid-plane
+                axes.append(np.array([0.5 * (lo[d] + hi[d])]))
+                continue
             i0 = np.ceil((lo[d] - origin[d]) / l0 - 0.5 - 1e-9)
             i1 = np.floor((hi[d] - origin[d]) / l0 - 0.5 + 1e-9)
             axes.append(origin[d] + l0 * (np.arange(i0, i1 + 1) + 0.5))
@@ -154,10 +179,21 @@ class Interface:
 
     # --- positions ------------------------------------------------------------
     def positions(self, u: np.ndarray | None = None) -> np.ndarray:
-        """Particle positions X + u(X) - d n for the structure's displacement ``u``
-        (default: its current one), shape (n, 3), m."""
+        """Particle positions x(X) - d n(X) for the structure's displacement ``u``
+        (default: its current one), shape (n, 3), m.
+
+        x(X) = X + u(X) is the deformed facet point; n(X) is the unit vector along
+        the deformed fibre from X - f to X, where f is the host element's depth
+        along the undeformed normal (n = the undeformed normal when u = 0).
+        """
         u = self.structure.u if u is None else u
-        return self.X + self._to_particles(u) - self.depth[:, None] * self.normal
+        return self.X + self._to_particles(u) - self.depth[:, None] * self.normals(u)
+
+    def normals(self, u: np.ndarray | None = None) -> np.ndarray:
+        """Current fibre direction n(X) of every particle, shape (n, 3) (unit vectors)."""
+        u = self.structure.u if u is None else u
+        fibre = self.fibre + (self.P @ u - self.P_fibre @ u).reshape(3, -1).T
+        return fibre / np.linalg.norm(fibre, axis=1, keepdims=True)
 
     def displacement(self) -> np.ndarray:
         """Particle displacement, shape (n, 3), m."""
@@ -172,6 +208,23 @@ class Interface:
             nodal = field[self.structure.basis.nodal_dofs].T  # (n_vertices, 3)
             return self.K27 @ nodal + self.fallback27 @ (self.P @ field).reshape(3, -1).T
         return (self.P @ field).reshape(3, -1).T
+
+    def leaked(self, x_fluid: np.ndarray) -> int:
+        """How many of the fluid particles ``x_fluid`` (shape (m, D), m) got through the body.
+
+        A particle counts when its nearest far-layer (second ghost) interface particle
+        is within 2 l0 and the particle is behind it along the current fibre, more than
+        2 l0 above the lowest wall-layer particle (see :class:`~mpsfsi.scene.LeakProbe`).
+        """
+        d = self.dim
+        x = self.positions()[:, :d]
+        far = np.nonzero(self.layer == LAYERS - 1)[0]
+        n = self.normals()[far, :d]
+        above = x_fluid[:, 1] > x[self.wall, 1].min() + 2 * self.l0
+        dist, j = cKDTree(x[far]).query(x_fluid[above], distance_upper_bound=2 * self.l0)
+        near = np.isfinite(dist)
+        behind = np.einsum("ij,ij->i", x_fluid[above][near] - x[far][j[near]], n[j[near]]) < 0
+        return int(np.count_nonzero(behind))
 
     # --- forces ---------------------------------------------------------------
     def nodal_forces(self, p_wall: np.ndarray) -> np.ndarray:
@@ -201,16 +254,18 @@ class Interface:
 
     # --- kernel (paper) operators ----------------------------------------------
     def _build_kernel_operators(self, mesh, basis):
+        # distances in the fluid's dimensions (in 2D both z faces' nodes see the mid-plane particles)
+        d = self.dim
         verts = np.unique(mesh.facets[:, self.facets])
-        xv = mesh.p[:, verts].T
-        xw = self.X[self.wall]
+        xv = mesh.p[:d, verts].T
+        xw = self.X[self.wall][:, :d]
         nv = mesh.p.shape[1]
         # Eq 26: nodes <- wall particles within r_ei
         tree = cKDTree(xw)
         pairs = tree.query_ball_point(xv, r=self.rei)
         rows = np.repeat(verts, [len(c) for c in pairs])
         cols = np.concatenate([np.asarray(c, dtype=int) for c in pairs]) if len(rows) else np.zeros(0, int)
-        w = kernel_weight(np.linalg.norm(mesh.p[:, rows].T - xw[cols], axis=1), self.rei)
+        w = kernel_weight(np.linalg.norm(mesh.p[:d, rows].T - xw[cols], axis=1), self.rei)
         K26 = _row_normalised(rows, cols, w, (nv, len(xw)))
         # fallback: nodes without a particle in r_ei take the shape-weighted mean of
         # the particles on their facets (rows of P^T restricted to the node's dofs)
@@ -220,10 +275,10 @@ class Interface:
         self.K26 = (K26 + sp.diags(empty.astype(float)) @ _row_normalised(*_coo(S), S.shape)).tocsr()
         # Eq 27: particles <- nodes within r_ei
         tree_v = cKDTree(xv)
-        pairs = tree_v.query_ball_point(self.X, r=self.rei)
+        pairs = tree_v.query_ball_point(self.X[:, :d], r=self.rei)
         rows = np.repeat(np.arange(len(self.X)), [len(c) for c in pairs])
         cols = verts[np.concatenate([np.asarray(c, dtype=int) for c in pairs])] if len(rows) else np.zeros(0, int)
-        w = kernel_weight(np.linalg.norm(self.X[rows] - mesh.p[:, cols].T, axis=1), self.rei)
+        w = kernel_weight(np.linalg.norm(self.X[rows, :d] - mesh.p[:d, cols].T, axis=1), self.rei)
         self.K27 = _row_normalised(rows, cols, w, (len(self.X), nv))
         lonely = np.asarray(self.K27.sum(axis=1)).ravel() == 0
         self.fallback27 = sp.diags(lonely.astype(float)).tocsr()

@@ -38,7 +38,7 @@ _EXPORTS = {
     "WALL": "particles", "Particles": "particles",
     "PPEConvergenceError": "ppe",
     "pressure_at": "probes", "surge_front": "probes", "water_height": "probes",
-    "box_tank": "seeding", "fluid_block": "seeding", "lattice": "seeding",
+    "box_tank": "seeding", "fluid_block": "seeding", "lattice": "seeding", "rigid_wall": "seeding",
     "MPSParams": "params", "MPSSolver": "solver",
 }
 __all__ = list(_EXPORTS)

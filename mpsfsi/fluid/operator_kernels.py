@@ -179,6 +179,34 @@ def gradient(x, p, nbr, cnt, rows, re, coef, use_pmin, out):
 
 
 @njit
+def wetted(x, nbr, cnt, rows, fluid, re, out):
+    """Whether a fluid particle lies within ``re`` of each particle of ``rows``.
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    fluid : ndarray, shape (n,), bool
+    out : ndarray, shape (n,), bool, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        found = False
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            if not fluid[j]:
+                continue
+            r2 = 0.0
+            for d in range(dim):
+                r2 += (x[j, d] - x[i, d]) ** 2
+            if r2 < re * re:
+                found = True
+                break
+        out[i] = found
+
+
+@njit
 def ghost_pressure(x, p, member, nbr, cnt, rows, re, rho, g, out):
     """Pressure of ghost particles from their PPE neighbours, shifted hydrostatically.
 

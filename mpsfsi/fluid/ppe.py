@@ -72,14 +72,14 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     return sp.csr_matrix((data, indices, indptr), shape=(m, m))
 
 
-def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, rho_dt: float) -> np.ndarray:
+def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, fluid, rho_dt: float) -> np.ndarray:
     """Right-hand side of the ghost (Neumann) mirrors, Pa/m2, shape (m,); see ``ppe_kernels.ghost_source``.
 
     Parameters as in :func:`assemble`, plus the predicted velocities ``u`` (shape (n, D),
-    m/s) and ``rho_dt`` = rho / dt (kg/m3/s).
+    m/s), the fluid flags ``fluid`` (shape (n,), bool) and ``rho_dt`` = rho / dt (kg/m3/s).
     """
     out = np.empty(len(rows))
-    pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, re, coef, out)
+    pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out)
     return rho_dt * out
 
 

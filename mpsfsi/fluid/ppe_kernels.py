@@ -122,13 +122,16 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
 
 
 @njit
-def ghost_source(x, u, nbr, cnt, rows, row_of, surface, re, coef, out):
+def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out):
     """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
 
-    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the rows off the
-    free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that the
-    mirror pressure contributes, moved to the right-hand side of -<lap p> (so it is
-    added to the PPE right-hand side with the sign shown).
+    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the fluid rows
+    off the free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that
+    the mirror pressure contributes, moved to the right-hand side of -<lap p> (so it
+    is added to the PPE right-hand side with the sign shown). A wall row's mirrors
+    are p_j = p_i: the condition holds between fluid and wall, and a wall beside
+    the ghosts of another, moving wall (a floor under a gate) must not feel their
+    relative motion.
 
     Parameters
     ----------
@@ -136,6 +139,8 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, re, coef, out):
         See :func:`count_entries`.
     u : ndarray, shape (n, D), m/s
         Predicted velocities u* (prescribed ones for walls).
+    fluid : ndarray, shape (n,), bool
+        Fluid particles.
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
     out : ndarray, shape (m,), 1/s, out
@@ -144,7 +149,7 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, re, coef, out):
     for k in prange(len(rows)):
         i = rows[k]
         acc = 0.0
-        if not surface[i]:
+        if fluid[i] and not surface[i]:
             for s in range(cnt[i]):
                 j = nbr[i, s]
                 if row_of[j] >= 0:

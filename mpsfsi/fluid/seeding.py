@@ -125,3 +125,36 @@ def box_tank(lo, hi, l0: float, open_top: bool = True) -> Particles:
     keep = outside > 0
     kind = np.where(layer[keep] == 1, WALL, GHOST).astype(np.int8)
     return Particles(x[keep], kind)
+
+
+def rigid_wall(lo, hi, l0: float, origin) -> Particles:
+    """A rigid obstacle filling the box [lo, hi] with particles of the lattice at ``origin``.
+
+    Parameters
+    ----------
+    lo, hi : array_like, shape (D,), m
+        Corners of the obstacle; at least one lattice point thick along every axis.
+    l0 : float, m
+    origin : array_like, shape (D,), m
+        Corner of the fluid's lattice (lattice points at ``origin + l0 (i + 1/2)``),
+        so that the obstacle's particles line up with the tank's and the water's.
+
+    Returns
+    -------
+    Particles
+        WALL particles in the outermost layer of the box, GHOST particles inside.
+    """
+    l0 = _check_spacing(l0)
+    lo, hi = _check_box("wall", lo, hi, l0)
+    origin = np.asarray(origin, dtype=np.float64)
+    first = np.ceil((lo - origin) / l0 - 0.5 - _TOL)
+    last = np.floor((hi - origin) / l0 - 0.5 + _TOL)
+    if np.any(last < first):
+        axis = int(np.argmax(first - last))
+        raise ValueError(f"wall lo = {lo.tolist()}, hi = {hi.tolist()}: holds no lattice point along axis "
+                         f"{axis} at l0 = {l0}; make it at least l0 thick")
+    axes = [np.arange(a, b + 1) for a, b in zip(first, last)]
+    idx = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    outer = np.any((idx == first) | (idx == last), axis=1)
+    x = origin + l0 * (idx + 0.5)
+    return Particles(x, np.where(outer, WALL, GHOST).astype(np.int8))

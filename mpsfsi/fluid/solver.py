@@ -102,6 +102,7 @@ class MPSSolver:
         self._x = particles.x.copy()
         self._v = particles.v.copy()
         self._p = particles.p.copy()
+        self._p_ppe = particles.p.copy()
         self._kind = particles.kind.copy()
         self._order = np.arange(particles.n)     # internal index -> original index
         self._moving_ids = particles.indices(*MOVING_KINDS)
@@ -134,6 +135,15 @@ class MPSSolver:
     def number_density(self) -> np.ndarray:
         """Particle number density n* of the last step (Eq 9), shape (n,), original order."""
         return self._original(self._density)
+
+    @property
+    def ppe_pressure(self) -> np.ndarray:
+        """Pressure of the last PPE solve before negative values were clamped, Pa, original order.
+
+        A wall's load: clamping a suction on a moving wall would make the fluid's
+        response to the wall's motion one-sided.
+        """
+        return self._original(self._p_ppe)
 
     def set_moving(self, x, v) -> None:
         """Prescribe moving-boundary particles (kinds MOVING, MOVING_GHOST).
@@ -209,7 +219,7 @@ class MPSSolver:
             return
         if may_sort and self._steps_since_sort >= self.params.resort_interval:
             perm = self._list.cell_order            # from the previous build: still a good order
-            for name in ("_x", "_v", "_p", "_kind", "_order", "_surface", "_density"):
+            for name in ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density"):
                 setattr(self, name, getattr(self, name)[perm])
             self._index_kinds()
             self._steps_since_sort = 0
@@ -298,16 +308,26 @@ class MPSSolver:
         self._surface[m] = (ratio < beta) | ((ratio <= interior) & asymmetric)
         lap_time("density")
 
-        # 4. PPE (Eq 8): one row per member, p = 0 rows on the free surface, ghosts as mirrors
-        surf = self._surface[m]
+        # 4. PPE (Eq 8): one row per member, p = 0 rows on the free surface, ghosts as mirrors;
+        # a dry wall particle (no fluid within re_lap) is a mirror for its neighbours and p = 0
+        # itself, so that pressure does not leak through a thin wall to its dry side
+        wet = np.zeros(len(x), dtype=np.bool_)
+        walls = self._members[self._kind[self._members] != FLUID]
+        ok.wetted(x, self._list.nbr, self._list.cnt, walls, self._kind == FLUID, re_lap, wet)
+        dry = walls[~wet[walls]]
+        row_of = self._row_of.copy()
+        row_of[dry] = -1
+        ppe_surface = self._surface.copy()
+        ppe_surface[dry] = True
+        surf = ppe_surface[m]
         inner = m[~surf]
         div = np.zeros(len(x))
         ok.divergence(x, v, nbr, cnt, inner, self._member, re_grad, coef_grad, div)
         source = ((1 - P.gamma) * rho / dt * div[m]
                   - P.gamma * rho / dt**2 * (self._density[m] - self.grad.n0) / self.grad.n0)
-        args = (x, self._list.nbr, self._list.cnt, m, self._row_of, self._surface, re_lap, coef_lap)
+        args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
-        b = ppe.ghost_rhs(*args, v, rho / dt) - source
+        b = ppe.ghost_rhs(*args, v, self._kind == FLUID, rho / dt) - source
         b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
@@ -323,9 +343,12 @@ class MPSSolver:
         p = self._p
         p[:] = 0.0
         p[inner] = result.p[~surf]
+        self._p_ppe = p.copy()
         if P.clamp_negative_pressure:
             np.maximum(p, 0.0, out=p)
-        ok.ghost_pressure(x, p, self._member, nbr, cnt, self._ghosts, re_grad, rho, g, p)
+        known = self._member.copy()
+        known[dry] = False
+        ok.ghost_pressure(x, p, known, nbr, cnt, self._ghosts, re_grad, rho, g, p)
 
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)

@@ -212,7 +212,7 @@ class ElasticStructure:
         scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), np.linalg.norm(nm.M @ (a2 * v0)), 1e-30)
         u, its = nonlinear.newton(residual, jacobian, lambda A, b: self._solver(A, dynamic=False).solve(b),
                                   guess, scale, self.body.newton_tol, 30,
-                                  f"{self.body.name}, step {self.n_steps + 1}")
+                                  f"{self.body.name}, step {self.n_steps + 1}", min_iterations=1)
         self.iterations.append(its)
         acc, vel = state(u)
         return u, vel, acc

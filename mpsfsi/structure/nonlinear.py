@@ -36,6 +36,7 @@ class SaintVenantKirchhoff:
             raise RuntimeError("vector DOFs are not interleaved as expected")
         self.N = basis.N
         self.lam, self.mu = lam, mu
+        self._csr = None
 
     def _stress(self, u):
         H = np.einsum("ace,akeq->ckeq", u[self.vdofs], self.G)  # grad u
@@ -53,21 +54,42 @@ class SaintVenantKirchhoff:
         return np.bincount(self.vdofs.ravel(), weights=fe.ravel(), minlength=self.N)
 
     def tangent(self, u: np.ndarray) -> sp.csr_matrix:
-        """Consistent tangent K_T(u), N/m."""
+        """Consistent tangent K_T(u), N/m.
+
+        The element matrices are batched matrix products over (element, quadrature
+        point) pairs, so BLAS does the work.
+        """
         F, _, S = self._stress(u)
-        lam, mu = self.lam, self.mu
+        n_loc, n_el, n_q = self.G.shape[0], self.G.shape[2], self.G.shape[3]
+        n = 3 * n_loc
         # B[a, c, i, j] = sym(F^T grad(phi_a e_c))_ij = (F_ci g_aj + F_cj g_ai) / 2
-        FG = np.einsum("cieq,ajeq->acijeq", F, self.G)
+        FG = np.einsum("cieq,ajeq->acijeq", F, self.G, optimize=True)
         B = 0.5 * (FG + FG.transpose(0, 1, 3, 2, 4, 5))
-        trB = np.einsum("aciieq->aceq", B)
-        mat = (2 * mu * np.einsum("acijeq,bdijeq,eq->acbde", B, B, self.dx)
-               + lam * np.einsum("aceq,bdeq,eq->acbde", trB, trB, self.dx))
-        geo = np.einsum("akeq,kleq,bleq,eq->abe", self.G, S, self.G, self.dx)
-        Ke = mat + np.einsum("abe,cd->acbde", geo, np.eye(3))
-        n = self.vdofs.shape[0] * 3
-        rows = np.broadcast_to(self.vdofs.reshape(n, 1, -1), (n, n, self.vdofs.shape[2]))
-        cols = np.broadcast_to(self.vdofs.reshape(1, n, -1), (n, n, self.vdofs.shape[2]))
-        return sp.csr_matrix((Ke.reshape(n, n, -1).ravel(), (rows.ravel(), cols.ravel())), shape=(self.N, self.N))
+        Bm = B.reshape(n, 9, n_el, n_q).transpose(2, 0, 3, 1).reshape(n_el, n, 9 * n_q)
+        trB = np.einsum("aciieq->eacq", B).reshape(n_el, n, n_q)
+        w = self.dx[:, None, :]  # (n_el, 1, n_q)
+        Ke = 2 * self.mu * Bm @ (Bm * np.repeat(w, 9, axis=2)).transpose(0, 2, 1)
+        Ke += self.lam * trB @ (trB * w).transpose(0, 2, 1)
+        Gm = self.G.transpose(2, 0, 3, 1)  # (n_el, n_loc, n_q, 3)
+        GS = np.einsum("eaqk,kleq->eaql", Gm, S, optimize=True).reshape(n_el, n_loc, 3 * n_q)
+        geo = GS @ (Gm * self.dx[:, None, :, None]).reshape(n_el, n_loc, 3 * n_q).transpose(0, 2, 1)
+        Ke = Ke.reshape(n_el, n_loc, 3, n_loc, 3)
+        Ke += geo[:, :, None, :, None] * np.eye(3)[None, None, :, None, :]
+        indptr, indices, slot = self._pattern()
+        data = np.bincount(slot, weights=Ke.ravel(), minlength=len(indices))
+        return sp.csr_matrix((data, indices, indptr), shape=(self.N, self.N))
+
+    def _pattern(self):
+        """CSR structure of the tangent and the slot of every element-matrix entry (built once)."""
+        if self._csr is None:
+            n, n_el = 3 * self.vdofs.shape[0], self.vdofs.shape[2]
+            dofs = self.vdofs.reshape(n, n_el).T  # (n_el, n)
+            rows = np.broadcast_to(dofs[:, :, None], (n_el, n, n)).ravel()
+            cols = np.broadcast_to(dofs[:, None, :], (n_el, n, n)).ravel()
+            keys, slot = np.unique(rows.astype(np.int64) * self.N + cols, return_inverse=True)
+            indptr = np.searchsorted(keys // self.N, np.arange(self.N + 1))
+            self._csr = (indptr, (keys % self.N).astype(np.int32), slot.ravel())
+        return self._csr
 
     def strain_energy(self, u: np.ndarray) -> float:
         """int (lambda/2 tr(E)^2 + mu E : E) dV, J."""
@@ -76,7 +98,8 @@ class SaintVenantKirchhoff:
         return float(np.sum((0.5 * self.lam * trE**2 + self.mu * np.einsum("kleq,kleq->eq", E, E)) * self.dx))
 
 
-def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, maxiter: int, what: str):
+def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, maxiter: int, what: str,
+           min_iterations: int = 0):
     """Newton's method for residual(x) = 0 on the free DOFs.
 
     Parameters
@@ -90,6 +113,10 @@ def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, 
         Newton update falls to round-off (|dx| <= 1e-12 |x|).
     what : str
         Named in the error when Newton fails.
+    min_iterations : int
+        Updates done whatever the residual: with 1, the result depends smoothly on
+        the load even when the start already meets the tolerance (as a strongly
+        coupled fluid-structure iteration needs).
 
     Returns
     -------
@@ -101,7 +128,7 @@ def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, 
         r = residual(x)
         if not np.all(np.isfinite(r)):
             break
-        if np.linalg.norm(r) <= tol * scale:
+        if it >= min_iterations and np.linalg.norm(r) <= tol * scale:
             return x, it
         if it < maxiter:
             dx = solve(jacobian(x), r)

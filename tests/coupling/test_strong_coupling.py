@@ -1,4 +1,4 @@
-"""Strong coupling (Aitken) against the added-mass instability of the staggered scheme."""
+"""Strong coupling (Aitken, IQN-ILS) against the added-mass instability of the staggered scheme."""
 import dataclasses
 
 import numpy as np
@@ -19,14 +19,19 @@ def run(scheme):
     return result, force[result.t >= 0.005]
 
 
-def test_aitken_keeps_the_load_bounded_where_css_does_not():
+@pytest.fixture(scope="module")
+def css_force():
+    return run("css")[1]
+
+
+@pytest.mark.parametrize("scheme", ["aitken", "iqn-ils"])
+def test_strong_coupling_keeps_the_load_bounded_where_css_does_not(css_force, scheme):
     """CSS swings the load far beyond the weight of the water (measured -31..8,936 N over
-    0.06 s); Aitken sub-iterations keep it within 25 % of rho g H a b = 941.76 N, in at most
-    10 iterations per step (measured 5.4 on average)."""
-    css, f_css = run("css")
-    strong, f_strong = run("aitken")
+    0.06 s); sub-iterations keep it within 25 % of rho g H a b = 941.76 N, in at most
+    10 iterations per step."""
+    strong, f_strong = run(scheme)
     weight = 941.76
-    assert np.max(np.abs(f_css - weight)) > 0.5 * weight
+    assert np.max(np.abs(css_force - weight)) > 0.5 * weight
     assert np.max(np.abs(f_strong - weight)) < 0.25 * weight
     assert strong.timings["coupling"]["iterations_max"] <= 10
 
