@@ -9,6 +9,7 @@ writes only ``out[rows]``. Prefactors such as ``D / n0`` are passed in as ``coef
 import numpy as np
 
 from ._jit import njit, njit_inline, prange
+from .neighbour_kernels import dist2
 
 
 @njit_inline
@@ -189,18 +190,12 @@ def wetted(x, nbr, cnt, rows, fluid, re, out):
     fluid : ndarray, shape (n,), bool
     out : ndarray, shape (n,), bool, out
     """
-    dim = x.shape[1]
     for k in prange(len(rows)):
         i = rows[k]
         found = False
         for s in range(cnt[i]):
             j = nbr[i, s]
-            if not fluid[j]:
-                continue
-            r2 = 0.0
-            for d in range(dim):
-                r2 += (x[j, d] - x[i, d]) ** 2
-            if r2 < re * re:
+            if fluid[j] and dist2(x, i, j) < re * re:
                 found = True
                 break
         out[i] = found
