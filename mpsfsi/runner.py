@@ -492,7 +492,7 @@ class _QuasiNewton:
     def start(self) -> None:
         self.outputs, self.residuals = [], []
 
-    def next_guess(self, x: np.ndarray, out: np.ndarray, omega: float) -> np.ndarray | None:
+    def next_guess(self, x: np.ndarray, out: np.ndarray) -> np.ndarray | None:
         """The next input from input ``x`` and output ``out``; None if no data yet."""
         self.outputs.append(out)
         self.residuals.append(out - x)
@@ -569,7 +569,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
                 qn.finish()
             return it
         if qn is not None:
-            new = qn.next_guess(guess, out, omega)
+            new = qn.next_guess(guess, out)
             guess = new if new is not None else guess + omega * r
             continue
         if r_prev is not None:
