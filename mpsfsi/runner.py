@@ -6,11 +6,12 @@ import signal
 import sys
 import threading
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from mpsfsi.errors import DivergenceError
@@ -231,6 +232,18 @@ class Interrupted(KeyboardInterrupt):
         self.time = time
 
 
+def _blas_threads(model: Model):
+    """One BLAS thread while the fluid's Numba kernels own the cores.
+
+    OpenBLAS threads spin for a while after each call; a parallel Numba kernel
+    launched meanwhile shares the cores with them. The 2D gate (a small structure
+    solved between fluid steps) ran 1.7x slower with threaded BLAS on 2 cores.
+    """
+    if model.fluid is None:
+        return nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
              checkpoint_every: float | None = 600.0, resume: str | Path | None = None,
              meta: dict | None = None) -> Result:
@@ -289,7 +302,7 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
             from mpsfsi.io.checkpoint import clear_checkpoints
 
             clear_checkpoints(out)
-        with run.interruptible():
+        with run.interruptible(), _blas_threads(model):
             steps = loop(run, progress)
         run.checkpoint()
         wall_before = run.wall_before

@@ -51,8 +51,13 @@ def _assert_same_series(a, b):
         assert np.array_equal(got, want), key
 
 
-def test_structure_restart_is_bitwise(tmp_path, monkeypatch):
-    scene = mpsfsi.build_scene("plate-vibration", periods=2.0)  # 80 Newmark steps, direct solver
+@pytest.mark.parametrize("kinematics", ["linear", "nonlinear"])
+def test_structure_restart_is_bitwise(tmp_path, monkeypatch, kinematics):
+    # 80 Newmark steps, direct solver; the nonlinear body's modified Newton keeps a
+    # factorised Jacobian over steps, refactorised on resume where it was built
+    scene = mpsfsi.build_scene("plate-vibration", periods=2.0)
+    body = dataclasses.replace(scene.bodies[0], kinematics=kinematics)
+    scene = dataclasses.replace(scene, bodies=(body,))
     full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
     resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, ElasticStructure, 30)
     a, b = full.model.structures["plate"], resumed.model.structures["plate"]

@@ -97,7 +97,7 @@ def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
 
 # --- state of the sub-models ---------------------------------------------------
 
-_STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations")
+_STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations", "_jacobian_at")
 _FLUID_ARRAYS = ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density")
 _PPE_FIELDS = ("builds", "_slot", "_uses", "_first_iterations", "_last_iterations", "_size")
 
@@ -116,6 +116,7 @@ def restore_structure(s, state: dict) -> None:
     """
     for name in _STRUCTURE_FIELDS:
         setattr(s, name, _copy(state[name]))
+    s._jacobian = None  # refactorised at the restored _jacobian_at when next needed
     for key, seconds in state["timings"].items():
         s.timings[key] = s.timings.get(key, 0.0) + seconds
 

@@ -73,6 +73,7 @@ class ElasticStructure:
         self.work = 0.0        # of loads other than gravity, J
         self.dissipated = 0.0  # by Rayleigh damping, J
         self.integrator: Newmark | None = None
+        self._jacobian, self._jacobian_at = None, None  # modified Newton (see _newton_newmark)
         self.timings = {"assembly": time.perf_counter() - t0, "setup": 0.0, "solve": 0.0}
         self.iterations: list[int] = []
 
@@ -128,10 +129,9 @@ class ElasticStructure:
             x = self.u[fr].copy()
             for i in range(1, self.body.load_steps + 1):
                 fi = f[fr] * i / self.body.load_steps
-                x, its = nonlinear.newton(
-                    lambda y: self._f_int(y)[fr] - fi, self._tangent,
-                    lambda A, b: self._solver(A, dynamic=False).solve(b), x,
-                    np.linalg.norm(fi), self.body.newton_tol, 50, f"{self.body.name}, load step {i}")
+                x, its, _ = nonlinear.newton(
+                    lambda y: self._f_int(y)[fr] - fi, lambda y: self._solver(self._tangent(y), dynamic=False),
+                    x, np.linalg.norm(fi), self.body.newton_tol, 50, f"{self.body.name}, load step {i}")
                 self.iterations.append(its)
             self.u[fr] = x
         self.timings["solve"] += time.perf_counter() - t0
@@ -157,6 +157,7 @@ class ElasticStructure:
         Mf, Kf = self._restrict(self.M), self._restrict(self.K)
         self.integrator = Newmark(Mf, Kf, self.body.rayleigh, dt, lambda A: self._solver(A, dynamic=True))
         self.dt = dt
+        self._jacobian, self._jacobian_at = None, None
         fr = self.free
         self.a = np.zeros(self.basis.N)
         self.a[fr] = self.integrator.initial_acceleration(self.u[fr], self.v[fr], f[fr])
@@ -190,8 +191,14 @@ class ElasticStructure:
         self.n_steps += 1
 
     def _newton_newmark(self, u0, v0, a0_, f):
-        """One Newmark step (Eqs 14-19) of M a + C v + f_int(u) = f by Newton's method
-        on u_{n+1}; the Jacobian is K_T(u) + a0 M + a1 C."""
+        """One Newmark step (Eqs 14-19) of M a + C v + f_int(u) = f by modified Newton
+        on u_{n+1}.
+
+        The Jacobian K_T(u) + a0 M + a1 C is factorised at some u and kept over
+        iterations, steps and coupling iterations while each update still cuts the
+        residual tenfold (``contraction``): a step's deformation changes K_T little
+        against a0 M. ``_jacobian_at`` (checkpointed) is where it was last factorised.
+        """
         nm = self.integrator
         a0, a1, a2, a3, a4, a5, a6, a7 = nm.coef.a
 
@@ -210,9 +217,15 @@ class ElasticStructure:
         guess = u0 + nm.coef.dt * v0 + 0.5 * nm.coef.dt**2 * a0_
         # force scales of the step: load, inertia, and the force stopping v_n within dt
         scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), np.linalg.norm(nm.M @ (a2 * v0)), 1e-30)
-        u, its = nonlinear.newton(residual, jacobian, lambda A, b: self._solver(A, dynamic=False).solve(b),
-                                  guess, scale, self.body.newton_tol, 30,
-                                  f"{self.body.name}, step {self.n_steps + 1}", min_iterations=1)
+        def factor(u):
+            self._jacobian_at = u.copy()
+            return self._solver(jacobian(u), dynamic=False)
+
+        if self._jacobian is None and self._jacobian_at is not None:  # restored from a checkpoint
+            self._jacobian = factor(self._jacobian_at)
+        u, its, self._jacobian = nonlinear.newton(residual, factor, guess, scale, self.body.newton_tol, 30,
+                                                  f"{self.body.name}, step {self.n_steps + 1}", min_iterations=1,
+                                                  solver=self._jacobian, contraction=0.1)
         self.iterations.append(its)
         acc, vel = state(u)
         return u, vel, acc

@@ -98,16 +98,26 @@ class SaintVenantKirchhoff:
         return float(np.sum((0.5 * self.lam * trE**2 + self.mu * np.einsum("kleq,kleq->eq", E, E)) * self.dx))
 
 
-def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, maxiter: int, what: str,
-           min_iterations: int = 0):
-    """Newton's method for residual(x) = 0 on the free DOFs.
+GROWTH = 10.0
+"""Residual growth over one Newton update beyond which the update is halved."""
+
+
+def newton(residual, factor, x0: np.ndarray, scale: float, tol: float, maxiter: int, what: str,
+           min_iterations: int = 0, solver=None, contraction: float = 0.0):
+    """Damped Newton's method for residual(x) = 0 on the free DOFs; modified Newton with ``solver``.
+
+    An update with a fresh Jacobian that multiplies |r| by more than ``GROWTH`` is
+    halved (up to six times), so a large load step does not throw the iteration
+    off; smaller increases are allowed, as the first updates of a large rotation
+    need them.
 
     Parameters
     ----------
-    residual, jacobian : callable
-        ``residual(x) -> r`` and ``jacobian(x) -> sparse matrix``.
-    solve : callable
-        ``solve(A, b) -> x``.
+    residual : callable
+        ``residual(x) -> r``.
+    factor : callable
+        ``factor(x)`` returns the factorised Jacobian at ``x``: an object with
+        ``solve(b)``.
     scale : float
         Convergence when |r| <= tol * scale (a force norm, N), or when the
         Newton update falls to round-off (|dx| <= 1e-12 |x|).
@@ -117,24 +127,54 @@ def newton(residual, jacobian, solve, x0: np.ndarray, scale: float, tol: float, 
         Updates done whatever the residual: with 1, the result depends smoothly on
         the load even when the start already meets the tolerance (as a strongly
         coupled fluid-structure iteration needs).
+    solver : object, optional
+        A factorised Jacobian from an earlier solve, used first (modified Newton).
+    contraction : float
+        A kept Jacobian is used while its update cuts |r| at least by this factor;
+        when one does not, the update is redone with the Jacobian refactorised at
+        the current x. 0 refactorises at every iteration (full Newton, quadratic
+        convergence).
 
     Returns
     -------
     x : ndarray
     iterations : int
+    solver : object
+        The factorised Jacobian last used (pass it to the next solve to reuse it).
     """
+    goal = tol * scale
+
+    def update(x, dx, step):
+        y = x - step * dx
+        r = residual(y)
+        return y, r, np.linalg.norm(r)
+
     x = x0.copy()
+    r = residual(x)
+    norm = np.linalg.norm(r)
     for it in range(maxiter + 1):
-        r = residual(x)
-        if not np.all(np.isfinite(r)):
+        if not np.isfinite(norm):
             break
-        if it >= min_iterations and np.linalg.norm(r) <= tol * scale:
-            return x, it
-        if it < maxiter:
-            dx = solve(jacobian(x), r)
-            x = x - dx
-            if np.linalg.norm(dx) <= 1e-12 * np.linalg.norm(x):
-                return x, it + 1
+        if it >= min_iterations and norm <= goal:
+            return x, it, solver
+        if it == maxiter:
+            break
+        fresh = solver is None or contraction == 0.0
+        if fresh:
+            solver = factor(x)
+        dx = solver.solve(r)
+        y, r_y, n_y = update(x, dx, 1.0)
+        if not fresh and n_y > max(contraction * norm, goal):
+            solver, fresh = factor(x), True
+            dx = solver.solve(r)
+            y, r_y, n_y = update(x, dx, 1.0)
+        step = 1.0
+        while fresh and not n_y <= GROWTH * norm and step > 1 / 64:
+            step /= 2
+            y, r_y, n_y = update(x, dx, step)
+        if np.linalg.norm(step * dx) <= 1e-12 * np.linalg.norm(y):
+            return y, it + 1, solver
+        x, r, norm = y, r_y, n_y
     raise DivergenceError(f"{what}: Newton did not converge in {maxiter} iterations (residual "
-                          f"{np.linalg.norm(r):.3e} N > {tol:.1e} x {scale:.3e} N); use more load steps "
+                          f"{norm:.3e} N > {tol:.1e} x {scale:.3e} N); use more load steps "
                           "or a smaller dt")

@@ -82,11 +82,11 @@ def test_nonlinear_newmark_small_amplitude_follows_linear():
 
 def test_newton_without_a_root_raises_with_the_residual():
     """r(x) = x^2 + 1 has no real root: Newton stops with a DivergenceError naming what failed."""
-    import scipy.sparse as sp
+    from types import SimpleNamespace
 
     from mpsfsi.errors import DivergenceError
     from mpsfsi.structure.nonlinear import newton
 
     with pytest.raises(DivergenceError, match="toy: Newton did not converge in 20 iterations"):
-        newton(lambda x: x**2 + 1, lambda x: sp.diags(2 * x), lambda A, b: b / A.diagonal(), np.array([0.5]),
+        newton(lambda x: x**2 + 1, lambda x: SimpleNamespace(solve=lambda b: b / (2 * x)), np.array([0.5]),
                1.0, 1e-10, 20, "toy")
