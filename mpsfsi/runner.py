@@ -369,6 +369,8 @@ class _Run:
         for name, f in state["loads"].items():
             self.rec.loads[name][:] = f
         self.rec.restore(state["recorder"])
+        self.quasi_newton.old = [(V.copy(), W.copy()) for V, W in state["quasi_newton"]]
+        self.model.coupling_iterations[:] = state["coupling_iterations"]
         self.position, self.due.next = state["position"], state["next_sample"]
 
     def fluid_step(self, dt: float) -> None:
@@ -407,7 +409,9 @@ class _Run:
         state = {"structures": {name: structure_state(s) for name, s in m.structures.items()},
                  "fluid": fluid_state(m.fluid, self.amg_matrix) if m.fluid is not None else None,
                  "loads": {name: f.copy() for name, f in self.rec.loads.items()},
-                 "recorder": self.rec.state(), "position": self.position, "next_sample": self.due.next}
+                 "recorder": self.rec.state(), "quasi_newton": [(V.copy(), W.copy()) for V, W in self.quasi_newton.old],
+                 "coupling_iterations": list(self.model.coupling_iterations),
+                 "position": self.position, "next_sample": self.due.next}
         path = write_checkpoint(self.out, self._header(), state)
         self._last_checkpoint = time.monotonic()
         return path

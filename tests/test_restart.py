@@ -33,14 +33,15 @@ def _interrupt_at(monkeypatch, cls, n: int) -> None:
     monkeypatch.setattr(cls, "step", step_and_interrupt)
 
 
-def _interrupted_then_resumed(tmp_path, monkeypatch, scene, cls, n):
+def _interrupted_then_resumed(tmp_path, monkeypatch, scene, cls, n, position=None):
+    """Interrupt during the ``n``-th ``cls.step`` (checkpointed at ``position``, default n), then resume."""
     out = tmp_path / "part"
     with monkeypatch.context() as m:
         _interrupt_at(m, cls, n)
         with pytest.raises(Interrupted) as stop:
             mpsfsi.simulate(scene, progress=False, out=out)
     assert stop.value.checkpoint == checkpoint.latest_checkpoint(out)
-    assert checkpoint.read_header(stop.value.checkpoint)["position"] == n
+    assert checkpoint.read_header(stop.value.checkpoint)["position"] == (n if position is None else position)
     return mpsfsi.simulate(scene, progress=False, out=out, resume=out)
 
 
@@ -138,6 +139,21 @@ def test_coupled_restart_is_bitwise_when_built_from_sorted_indices(tmp_path, mon
     for name in ("x", "v", "p"):
         assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
     a, b = full.model.structures["plate"], resumed.model.structures["plate"]
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
+    _assert_same_series(full, resumed)
+
+
+def test_strongly_coupled_restart_is_bitwise(tmp_path, monkeypatch, sorted_amg):
+    # 30 IQN-ILS steps of the 2D gate; the checkpoint carries the quasi-Newton history
+    # of the last steps and where the gate's Newton Jacobian was factorised
+    scene = mpsfsi.build_scene("dambreak-gate", dim=2, t_end=0.003)
+    full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
+    counts = list(full.model.coupling_iterations)
+    n = sum(counts[:12]) + 1  # the first fluid step of cycle 13
+    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, n, position=13)
+    assert checkpoint.read_checkpoint(checkpoint.checkpoints(tmp_path / "part")[0])[1]["quasi_newton"]
+    assert list(resumed.model.coupling_iterations) == counts
+    a, b = full.model.structures["gate"], resumed.model.structures["gate"]
     assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
     _assert_same_series(full, resumed)
 
