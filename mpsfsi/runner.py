@@ -369,8 +369,9 @@ class _Run:
         for name, f in state["loads"].items():
             self.rec.loads[name][:] = f
         self.rec.restore(state["recorder"])
-        self.quasi_newton.old = [(V.copy(), W.copy()) for V, W in state["quasi_newton"]]
-        self.model.coupling_iterations[:] = state["coupling_iterations"]
+        # (absent from the checkpoints of earlier versions: the history then starts empty)
+        self.quasi_newton.old = [(V.copy(), W.copy()) for V, W in state.get("quasi_newton", [])]
+        self.model.coupling_iterations[:] = state.get("coupling_iterations", [])
         self.position, self.due.next = state["position"], state["next_sample"]
 
     def fluid_step(self, dt: float) -> None:
