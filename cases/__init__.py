@@ -9,7 +9,9 @@ CASES = {
     "forced-plate": "forced_plate",
     "cantilever-large": "cantilever_large",
     "dambreak-gate": "dambreak_gate",
+    "narrow-gate-asym": "narrow_gate_asym",
+    "narrow-gate-sym": "narrow_gate_sym",
 }
 """Case name (as on the command line) -> module in this package."""
 
-DEFAULT_CASE = "plate-static"
+DEFAULT_CASE = "dambreak-gate"

@@ -26,30 +26,43 @@ import numpy as np
 from mpsfsi.case import Metric, resolve_params
 from mpsfsi.fluid.params import MPSParams
 from mpsfsi.scene import (BoxMesh, Coupling, ElasticBody, Fluid, FluidBlock, LeakProbe, Material, PointProbe,
-                          Scene, Tank, Wall)
+                          Scene, SectionProbe, Tank, Wall)
 
 PROBES = "ABCDE"
+LAYOUTS = ("full", "asym", "sym")
+"""``layout``: the water column spans the width (``full``, 4.1), or half of it against
+the side wall z = 0 (``asym``, case 1 of 4.2) or centred (``sym``, case 2)."""
 
 _BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, scheme="iqn-ils", transfer="shape",
              water_length=0.1, water_height=0.14, tank_length=0.4, tank_height=0.16, width=0.1,
              gate_length=0.079, thickness=0.004, gap=0.001, rho_gate=1100.0, E=10e6, nu=0.3,
-             element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=0.0,
+             element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
              rho_water=1000.0, nu_water=1e-6, courant=0.2, re_lap=3.1, gradient="pmin",
-             output_interval=0.002, frame_interval=0.02)
+             output_interval=0.002, frame_interval=0.02, layout="full")
 PRESETS = {
+    "coarse-2d": dict(_BASE, dim=2),
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8),
     "paper": dict(_BASE, l0=0.00125, nx=3, ny=41, nz=16),
     "experiment": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8, thickness=0.005),
 }
-"""``coarse``: l0 = 5 mm, gate 1 x 16 x 4 HexS2 (minutes on 2 cores in 2D with
-``--set dim=2``; 3D is longer); ``medium``: l0 = 2.5 mm, 2 x 41 x 8;
-``paper``: Table 4, l0 = 1.25 mm, 3 x 41 x 16 (732,240 fluid particles in 3D: an
-overnight run); ``experiment``: the medium preset with the experiment's 5 mm gate.
+"""``coarse-2d``: the 2D scene at l0 = 5 mm, gate 1 x 16 HexS2 (what ``mpsfsi run``
+runs: about two minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
+``medium``: l0 = 2.5 mm, 2 x 41 x 8; ``paper``: Table 4, l0 = 1.25 mm, 3 x 41 x 16
+(732,240 fluid particles in 3D: an overnight run); ``experiment``: the medium preset
+with the experiment's 5 mm gate. ``--set dim=2`` gives the 2D scene of any preset.
 
 The numerical fluid parameters are those of the ``dambreak`` case (Laplacian radius
 3.1 l0, p_j - p_min gradient), with which the free dam break is stable; the gap
-under the gate (1 mm) is a parameter, not a value from the paper."""
+under the gate (1 mm) is a parameter, not a value from the paper.
+
+``beta2 = 1e-5`` s is stiffness-proportional Rayleigh damping, damping ratio
+beta2 omega / 2: 3.3e-4 for the gate's first bending mode (omega_1 = 1.875^2
+sqrt(E' I / (rho A L^4)) = 65 rad/s in plane strain) and about 0.5 for the
+element-scale modes near 1e5 rad/s. The MPS pressure is noisy at the particle scale;
+undamped (``beta2 = 0``), Newmark's average acceleration keeps every mode that noise
+excites, and the strongly coupled iteration stopped converging near t = 0.1 s in the
+2D coarse run."""
 
 
 def gate_body(p: dict) -> ElasticBody:
@@ -69,11 +82,26 @@ def probe_points(p: dict) -> dict[str, tuple[float, float, float]]:
     return {n: (x, y, p["width"] * (2 * PROBES.index(n) + 1) / 10) for n in names}
 
 
+def column(p: dict) -> tuple[tuple[float, float], list[tuple[float, float]]]:
+    """The water column's span in z and those of the side walls (3 l0 thick, m) that
+    confine it up to the gate, for ``p['layout']``."""
+    W, d = p["width"], 3 * p["l0"]
+    if p["layout"] == "full":
+        return (0.0, W), []
+    if p["layout"] == "asym":
+        return (0.0, W / 2), [(W / 2, W / 2 + d)]
+    return (W / 4, 3 * W / 4), [(W / 4 - d, W / 4), (3 * W / 4, 3 * W / 4 + d)]
+
+
 def scene(p: dict) -> Scene:
     """The scene for resolved parameters ``p``."""
     dim, l0 = p["dim"], p["l0"]
     if dim not in (2, 3):
         raise ValueError(f"dim = {dim!r}: must be 2 or 3")
+    if p["layout"] not in LAYOUTS:
+        raise ValueError(f"layout = {p['layout']!r}: must be one of {', '.join(LAYOUTS)}")
+    if p["layout"] != "full" and dim != 3:
+        raise ValueError(f"layout = {p['layout']!r}: a column narrower than the gate is 3D; use dim = 3")
     W = p["width"]
     lo = (0.0, 0.0, 0.0)[:dim]
     params = MPSParams(l0=l0, dim=dim, rho=p["rho_water"], nu=p["nu_water"], courant=p["courant"],
@@ -82,9 +110,14 @@ def scene(p: dict) -> Scene:
     x0 = p["water_length"]
     top = p["gap"] + p["gate_length"]
     wall = Wall((x0, top, 0.0)[:dim], (x0 + max(p["thickness"], 3 * l0), p["tank_height"], W)[:dim])
-    water = FluidBlock(lo, (x0, p["water_height"], W)[:dim])
-    fluid = Fluid(params, (water,), tank, walls=(wall,))
-    probes = tuple(PointProbe(n, "gate", pt) for n, pt in probe_points(p).items()) + (LeakProbe("leak", "gate"),)
+    (z0, z1), sides = column(p)
+    water = FluidBlock((0.0, 0.0, z0)[:dim], (x0, p["water_height"], z1)[:dim])
+    sides = tuple(Wall((0.0, 0.0, a), (x0, p["tank_height"], b)) for a, b in sides)
+    fluid = Fluid(params, (water,), tank, walls=(wall,) + sides)
+    points = probe_points(p)
+    probes = tuple(PointProbe(n, "gate", pt) for n, pt in points.items()) + (LeakProbe("leak", "gate"),)
+    if dim == 3:  # the cross-sections through the probes (Fig 28)
+        probes += tuple(SectionProbe(f"section_{n}", "gate", pt[2]) for n, pt in points.items())
     return Scene(bodies=(gate_body(p),), fluid=fluid, probes=probes,
                  coupling=Coupling(k=p["k"], transfer=p["transfer"], scheme=p["scheme"]),
                  dt=p["dt"], t_end=p["t_end"], output_interval=p["output_interval"],
@@ -117,6 +150,9 @@ def metrics(result, p: dict) -> dict[str, Metric]:
     }
     if p["dim"] == 3:
         out["tip_ux_ratio_E_A"] = Metric(float(np.max(pr["E_ux"]) / np.max(pr["A_ux"])), None, "1")
+        for n in PROBES:
+            out[f"section_{n}_u_max"] = Metric(float(np.max(pr[f"section_{n}_u"])), None, "m")
+            out[f"section_{n}_von_mises_max"] = Metric(float(np.max(pr[f"section_{n}_von_mises"])), None, "Pa")
     return out
 
 
@@ -132,4 +168,4 @@ def plot(result, p: dict, path) -> None:
         dict(xlabel="t (s)", ylabel="u_y free end (m)",
              curves=[(n, result.t, result.probes[f"{n}_uy"], "-") for n in names]),
         dict(xlabel="t (s)", ylabel="gate energy (J)",
-             curves=[(k, result.t, e[f"gate_{k}"], "-") for k in ("kinetic", "strain", "gravity")])])
+             curves=[(k, result.t, e[f"gate_{k}"], "-") for k in ("kinetic", "strain", "gravity", "total")])])

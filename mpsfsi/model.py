@@ -30,6 +30,11 @@ class Model:
         Where each interface's particles sit among the fluid's moving particles.
     coupling_iterations : list of int
         Iterations of every strongly coupled step.
+    coupling_stalled : list of int
+        Strongly coupled steps accepted as stalled (see ``runner._strong_step``).
+    coupling_scale : float, m
+        Largest displacement increment of a strongly coupled step so far (the
+        convergence scale).
     fluid_depth : float, m
         Width in z that a 2D fluid's energies (J/m) count over in the system energy:
         that of the wetted slabs (1 m in 3D, or 2D without a body).
@@ -41,6 +46,8 @@ class Model:
     interfaces: dict = field(default_factory=dict)
     moving_slices: dict = field(default_factory=dict)
     coupling_iterations: list = field(default_factory=list)
+    coupling_stalled: list = field(default_factory=list)
+    coupling_scale: float = 0.0
     fluid_depth: float = 1.0
 
     @property

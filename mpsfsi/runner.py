@@ -17,7 +17,8 @@ from tqdm.auto import tqdm
 from mpsfsi.errors import DivergenceError
 from mpsfsi.io.summary import is_energy
 from mpsfsi.model import Model, build
-from mpsfsi.scene import FrontProbe, HeightProbe, InterfaceProbe, LeakProbe, PointProbe, PressureProbe, Scene
+from mpsfsi.scene import (FrontProbe, HeightProbe, InterfaceProbe, LeakProbe, PointProbe, PressureProbe, Scene,
+                          SectionProbe)
 
 
 @dataclass
@@ -68,6 +69,17 @@ def _interface_probe(model: Model, probe):
     return itf, nearest
 
 
+def _section(s, probe):
+    """Elements of structure ``s`` that the plane of a :class:`SectionProbe` cuts, and the
+    (3, n) displacement DOFs of their vertices."""
+    coord = s.mesh.p[probe.axis][s.mesh.t]  # (vertices per element, elements)
+    cut = np.flatnonzero((coord.min(axis=0) <= probe.value + 1e-12) & (coord.max(axis=0) >= probe.value - 1e-12))
+    if cut.size == 0:
+        raise ValueError(f"probe {probe.name}.value = {probe.value}: the plane x[{probe.axis}] = {probe.value} "
+                         f"misses body {probe.body!r} ({coord.min():g} to {coord.max():g})")
+    return cut, s.basis.nodal_dofs[:, np.unique(s.mesh.t[:, cut])]
+
+
 class _Recorder:
     """Samples probes and energies into rows; writes VTU frames when given a folder."""
 
@@ -81,6 +93,8 @@ class _Recorder:
                 self.ops.append((probe, s.probe_matrix(np.reshape(probe.point, (3, 1)))))
             elif isinstance(probe, InterfaceProbe):
                 self.ops.append((probe, _interface_probe(model, probe)))
+            elif isinstance(probe, SectionProbe):
+                self.ops.append((probe, _section(model.structures[probe.body], probe)))
             else:
                 self.ops.append((probe, None))
         self.writers = {}
@@ -109,6 +123,11 @@ class _Recorder:
                 fe = (itf.P @ itf.structure.u).reshape(3, -1).T[itf.wall]
                 row.update({f"{probe.name}_u{c}": w[nearest, i] for i, c in enumerate("xyz")})
                 row[f"{probe.name}_coincidence"] = float(np.max(np.linalg.norm(w - fe, axis=1)))
+            elif isinstance(probe, SectionProbe):
+                s = m.structures[probe.body]
+                cut, dofs = P
+                row[f"{probe.name}_u"] = float(np.max(np.linalg.norm(s.u[dofs], axis=0)))
+                row[f"{probe.name}_von_mises"] = float(np.max(s.von_mises_elements()[cut]))
             elif isinstance(probe, PressureProbe):
                 from mpsfsi.fluid import pressure_at
 
@@ -311,7 +330,8 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
     if model.coupling_iterations:
         its = np.asarray(model.coupling_iterations)
-        timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max())}
+        timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max()),
+                               "stalled_steps": len(model.coupling_stalled)}
     return Result(scene, model, np.array([r["t"] for r in rec.rows]), rec.columns(lambda k: not is_energy(k)),
                   rec.columns(is_energy), wall_before + time.perf_counter() - t0, steps, timings)
 
@@ -347,7 +367,8 @@ class _Run:
         self.position = 0        # steps (coupling cycles) done
         self.due = _Sampler(model.scene.output_interval)
         self.amg_matrix = None   # the PPE matrix the fluid's AMG hierarchy was built from
-        self.quasi_newton = _QuasiNewton(model.scene.coupling.reuse)  # IQN-ILS history
+        cfg = model.scene.coupling
+        self.quasi_newton = _QuasiNewton(cfg.reuse, cfg.filter)  # IQN-ILS history
         self.wall_before = 0.0   # wall time of the earlier sessions of a resumed run, s
         self.interrupted = False
         self._saved = None
@@ -372,6 +393,8 @@ class _Run:
         # (absent from the checkpoints of earlier versions: the history then starts empty)
         self.quasi_newton.old = [(V.copy(), W.copy()) for V, W in state.get("quasi_newton", [])]
         self.model.coupling_iterations[:] = state.get("coupling_iterations", [])
+        self.model.coupling_stalled[:] = state.get("coupling_stalled", [])
+        self.model.coupling_scale = state.get("coupling_scale", 0.0)
         self.position, self.due.next = state["position"], state["next_sample"]
 
     def fluid_step(self, dt: float) -> None:
@@ -412,6 +435,7 @@ class _Run:
                  "loads": {name: f.copy() for name, f in self.rec.loads.items()},
                  "recorder": self.rec.state(), "quasi_newton": [(V.copy(), W.copy()) for V, W in self.quasi_newton.old],
                  "coupling_iterations": list(self.model.coupling_iterations),
+                 "coupling_stalled": list(self.model.coupling_stalled), "coupling_scale": self.model.coupling_scale,
                  "position": self.position, "next_sample": self.due.next}
         path = write_checkpoint(self.out, self._header(), state)
         self._last_checkpoint = time.monotonic()
@@ -498,13 +522,33 @@ def _check_cfl(f, dt_f: float) -> None:
                          f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
 
 
+def _independent_columns(V: np.ndarray, eps: float) -> np.ndarray:
+    """Indices of the columns of V kept by QR filtering: in order, a column is dropped
+    when the part of it orthogonal to the columns kept before it is below ``eps`` of its norm."""
+    Q = np.empty((V.shape[0], 0))
+    keep = []
+    for j in range(V.shape[1]):
+        v = V[:, j]
+        w = v - Q @ (Q.T @ v)
+        w = w - Q @ (Q.T @ w)  # re-orthogonalise (classical Gram-Schmidt twice)
+        n = np.linalg.norm(w)
+        if n > eps * np.linalg.norm(v):
+            Q = np.column_stack([Q, w / n])
+            keep.append(j)
+    return np.asarray(keep, dtype=int)
+
+
 class _QuasiNewton:
     """IQN-ILS (Degroote et al. 2009): the next guess x = x~ + W c, where c minimises
     |V c + r| over the differences V of residuals r = x~ - x and W of outputs x~
-    of this step's iterations and of the last ``reuse`` steps'."""
+    of this step's iterations and of the last ``reuse`` steps'.
 
-    def __init__(self, reuse: int):
-        self.reuse = reuse
+    The columns are QR-filtered (Haelterman et al. 2016), newest first: one nearly a
+    combination of newer ones (a step that barely changed the residual, or an old
+    step's near copy) would give huge coefficients c and a wild guess."""
+
+    def __init__(self, reuse: int, filter: float):
+        self.reuse, self.filter = reuse, filter
         self.old: list[tuple[np.ndarray, np.ndarray]] = []  # (V, W) of earlier steps
 
     def start(self) -> None:
@@ -517,8 +561,9 @@ class _QuasiNewton:
         V, W = self._differences()
         if V is None:
             return None
-        c = np.linalg.lstsq(V, -self.residuals[-1], rcond=1e-10)[0]
-        return out + W @ c
+        keep = _independent_columns(V, self.filter)
+        c = np.linalg.lstsq(V[:, keep], -self.residuals[-1], rcond=None)[0]
+        return out + W[:, keep] @ c
 
     def _differences(self):
         r, o = self.residuals, self.outputs
@@ -540,10 +585,27 @@ class _QuasiNewton:
             self.old = [(V, W)] + self.old[: self.reuse - 1]
 
 
+MAX_HALVINGS = 6
+"""Times one strongly coupled step may halve a guess whose fluid or structure step failed."""
+STALL = 5
+"""Iterations without a residual 10 % below the smallest so far after which a strongly
+coupled step has stalled."""
+
+
 def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -> int:
     """One strongly coupled step: repeat fluid then structure from the state at t_n until
     the structure's displacement converges, the guess updated by Aitken relaxation or
-    IQN-ILS (``scene.coupling.scheme``). Returns the number of iterations."""
+    IQN-ILS (``scene.coupling.scheme``). Returns the number of iterations.
+
+    Converged: |r| <= tol * s, where s is the larger of this step's displacement
+    increment and the largest increment of a step so far (the increment alone
+    vanishes where the structure turns). A guess whose fluid or structure step
+    fails is moved half way back to the last one that did not (at most
+    ``MAX_HALVINGS`` times). A step whose residual has not fallen 10 % below its
+    lowest for ``STALL`` iterations is accepted if |r| <= stall_tol * s (the fluid's discrete
+    switches, free surface and collisions, can keep it from falling further) and
+    recorded in ``model.coupling_stalled``.
+    """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
     model, f, cfg = run.model, run.model.fluid, run.model.scene.coupling
@@ -562,13 +624,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
     qn = run.quasi_newton if cfg.scheme == "iqn-ils" else None
     if qn is not None:
         qn.start()
-    for it in range(1, cfg.max_iterations + 1):
-        if it > 1:
-            restore_fluid(f, fluid0)
-            f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
-            for name, s in bodies.items():
-                for k in fields:
-                    setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
+
+    def iterate(guess):
         x1 = np.empty_like(x0)
         for i, (name, itf) in enumerate(model.interfaces.items()):
             x1[model.moving_slices[name]] = itf.positions(guess[sizes[i]:sizes[i + 1]])
@@ -578,13 +635,41 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
         for name, itf in model.interfaces.items():
             loads[name] = itf.nodal_forces(pressures[name])
             bodies[name].step(bodies[name].f_ext + loads[name])
-        out = np.concatenate([bodies[n].u for n in names])
+        return np.concatenate([bodies[n].u for n in names])
+
+    previous, halvings = None, 0  # the last guess that gave an output
+    best = (np.inf, 0)  # smallest residual norm and its iteration
+    for it in range(1, cfg.max_iterations + 1):
+        if it > 1:
+            restore_fluid(f, fluid0)
+            f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
+            for name, s in bodies.items():
+                for k in fields:
+                    setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
+        try:
+            out = iterate(guess)
+        except (DivergenceError, ValueError):
+            # a guess far off the converged one can load the structure or squeeze the fluid
+            # beyond what a step survives: go half way back to the last guess that did
+            if previous is None or halvings == MAX_HALVINGS:
+                raise
+            guess, halvings = previous + 0.5 * (guess - previous), halvings + 1
+            continue
+        previous = guess
         r = out - guess
         if not np.all(np.isfinite(r)):
             raise DivergenceError(f"strong coupling diverged in step {cycle} (iteration {it}); lower dt")
-        if np.linalg.norm(r) <= cfg.tol * max(np.linalg.norm(out - u0), 1e-300):
+        norm, step = np.linalg.norm(r), np.linalg.norm(out - u0)
+        scale = max(step, model.coupling_scale, 1e-300)
+        if norm < 0.9 * best[0]:
+            best = (norm, it)
+        stalled = it - best[1] >= STALL and norm <= cfg.stall_tol * scale
+        if norm <= cfg.tol * scale or stalled:
             if qn is not None:
                 qn.finish()
+            if stalled:
+                model.coupling_stalled.append(cycle)
+            model.coupling_scale = max(model.coupling_scale, step)
             return it
         if qn is not None:
             new = qn.next_guess(guess, out)
@@ -596,8 +681,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
         r_prev = r
         guess = guess + omega * r
     raise DivergenceError(f"strong coupling did not converge in {cfg.max_iterations} iterations at step {cycle} "
-                          f"(|r| / |du| = {np.linalg.norm(r) / max(np.linalg.norm(out - u0), 1e-300):.2e} > "
-                          f"{cfg.tol:g}); raise max_iterations or lower dt")
+                          f"(|r| / s = {norm / scale:.2e} > tol = {cfg.tol:g}); raise max_iterations or lower dt")
 
 
 def _run_coupled(run: _Run, progress: bool) -> int:

@@ -390,12 +390,22 @@ class Coupling:
         et al. 2009); this cures the added-mass instability of light or strongly
         loaded structures at the cost of the iterations (k = 1).
     tol : float
-        Strong coupling converges when |u_new - u_guess| <= tol |u_new - u_n|.
+        Strong coupling converges when |u_new - u_guess| <= tol s, with s the larger
+        of |u_new - u_n| and the largest such increment of a step so far.
     max_iterations : int
     relaxation : float
         First relaxation factor of Aitken's method (and IQN-ILS's first step), in (0, 1].
     reuse : int
         Earlier steps whose iterations IQN-ILS keeps in its least-squares fit.
+    filter : float in [0, 1)
+        IQN-ILS drops a difference column whose part independent of the newer ones
+        is below ``filter`` times its norm (QR filtering).
+    stall_tol : float
+        A step whose residual stopped falling (5 iterations without falling 10 %
+        below its lowest) is accepted when |u_new - u_guess| <= stall_tol s; the
+        summary counts these steps (``coupling.stalled_steps``). The fluid's
+        discrete switches (free-surface flags, a wall particle that becomes wet,
+        collisions) can hold the residual at about 1e-2 s.
     """
 
     k: int = 1
@@ -406,6 +416,8 @@ class Coupling:
     max_iterations: int = 30
     relaxation: float = 0.5
     reuse: int = 8
+    filter: float = 0.1
+    stall_tol: float = 5e-2
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
@@ -418,6 +430,10 @@ class Coupling:
         if not isinstance(self.reuse, int) or self.reuse < 0:
             _fail("coupling.reuse", self.reuse, "must be an integer >= 0")
         _positive("coupling.tol", self.tol)
+        if not (0 <= self.filter < 1):
+            _fail("coupling.filter", self.filter, "must lie in [0, 1)")
+        if not self.stall_tol >= self.tol:
+            _fail("coupling.stall_tol", self.stall_tol, f"must be >= coupling.tol = {self.tol}")
         if not (0 < self.relaxation <= 1):
             _fail("coupling.relaxation", self.relaxation, "must lie in (0, 1]")
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
@@ -446,7 +462,23 @@ class InterfaceProbe:
         _one_of(f"probe {self.name}.transfer", self.transfer, ("shape", "kernel"))
 
 
-Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe | InterfaceProbe | LeakProbe
+@dataclass(frozen=True)
+class SectionProbe:
+    """A body's cross-section, the plane ``x[axis] = value`` (m): columns ``NAME_u``, the
+    largest displacement magnitude at the vertices of the elements the plane cuts (m),
+    and ``NAME_von_mises``, the largest element von Mises stress among them (Pa)."""
+
+    name: str
+    body: str
+    value: float
+    axis: int = 2
+
+    def __post_init__(self):
+        _vector(f"probe {self.name}.value", (self.value,), 1)
+        _one_of(f"probe {self.name}.axis", self.axis, (0, 1, 2))
+
+
+Probe = PointProbe | PressureProbe | FrontProbe | HeightProbe | InterfaceProbe | LeakProbe | SectionProbe
 
 
 @dataclass(frozen=True)
@@ -457,7 +489,7 @@ class Scene:
     ----------
     bodies : tuple of ElasticBody
     fluid : Fluid or None
-    probes : tuple of PointProbe, PressureProbe, FrontProbe, HeightProbe, InterfaceProbe, LeakProbe
+    probes : tuple of PointProbe, PressureProbe, FrontProbe, HeightProbe, InterfaceProbe, LeakProbe, SectionProbe
     coupling : Coupling
         How wetted bodies and the fluid exchange data (used only when both exist).
     analysis : {'static', 'dynamic'}
@@ -505,7 +537,7 @@ class Scene:
             if getattr(self, name) < 0:
                 _fail(f"scene.{name}", getattr(self, name), "must be >= 0")
         for p in self.probes:
-            if isinstance(p, (PointProbe, InterfaceProbe)):
+            if isinstance(p, (PointProbe, InterfaceProbe, SectionProbe)):
                 _one_of(f"probe {p.name}.body", p.body, names)
             elif self.fluid is None:
                 _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")

@@ -259,6 +259,13 @@ class ElasticStructure:
         points = np.asarray(points, dtype=float).reshape(3, -1)
         return (self.probe_matrix(points) @ self.u).reshape(3, -1)
 
+    def von_mises_elements(self) -> np.ndarray:
+        """Von Mises stress, mean per element, Pa: of the small-strain stress for a linear
+        body, of the Cauchy stress for a nonlinear one (rotations leave it unchanged)."""
+        if self.body.kinematics == "nonlinear":
+            return self.svk.von_mises(self.u)
+        return elasticity.von_mises_elements(self.basis, self.u, self.body.material)
+
     def von_mises(self) -> np.ndarray:
-        """Von Mises stress at the mesh vertices, Pa."""
-        return elasticity.von_mises(self.basis, self.u, self.body.material)
+        """Von Mises stress at the mesh vertices (mean of the elements around each), Pa."""
+        return elasticity.to_vertices(self.mesh, self.von_mises_elements())

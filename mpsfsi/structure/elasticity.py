@@ -126,16 +126,18 @@ def traction_load(fbasis: skfem.FacetBasis, t) -> np.ndarray:
     return form.assemble(fbasis)
 
 
-def von_mises(basis: skfem.CellBasis, u: np.ndarray, material: Material) -> np.ndarray:
-    """Von Mises stress at the mesh vertices (mean of the elements around each), Pa."""
+def von_mises_elements(basis: skfem.CellBasis, u: np.ndarray, material: Material) -> np.ndarray:
+    """Von Mises stress of the small-strain stress, mean over each element's quadrature points, Pa."""
     lam, mu = material.lame
     grad = basis.interpolate(u).grad  # (3, 3, n_elements, n_points)
     eps = 0.5 * (grad + grad.transpose(1, 0, 2, 3))
     s = stress(eps, lam, mu)
     dev = s - trace(s) / 3.0 * np.eye(3)[:, :, None, None]
-    vm_elem = np.sqrt(1.5 * np.einsum("ij...,ij...->...", dev, dev)).mean(axis=1)
-    mesh = basis.mesh
-    acc = np.bincount(mesh.t.ravel(), weights=np.repeat(vm_elem[None, :], mesh.t.shape[0], 0).ravel(),
+    return np.sqrt(1.5 * np.einsum("ij...,ij...->...", dev, dev)).mean(axis=1)
+
+
+def to_vertices(mesh: skfem.Mesh, per_element: np.ndarray) -> np.ndarray:
+    """Mean of the element values around each mesh vertex."""
+    acc = np.bincount(mesh.t.ravel(), weights=np.repeat(per_element[None, :], mesh.t.shape[0], 0).ravel(),
                       minlength=mesh.p.shape[1])
-    cnt = np.bincount(mesh.t.ravel(), minlength=mesh.p.shape[1])
-    return acc / cnt
+    return acc / np.bincount(mesh.t.ravel(), minlength=mesh.p.shape[1])

@@ -91,6 +91,14 @@ class SaintVenantKirchhoff:
             self._csr = (indptr, (keys % self.N).astype(np.int32), slot.ravel())
         return self._csr
 
+    def von_mises(self, u: np.ndarray) -> np.ndarray:
+        """Von Mises stress of the Cauchy stress sigma = F S F^T / det F, mean per element, Pa."""
+        F, _, S = self._stress(u)
+        J = np.linalg.det(F.transpose(2, 3, 0, 1))  # (n_el, n_q)
+        sigma = np.einsum("ikeq,kleq,jleq->ijeq", F, S, F) / J
+        dev = sigma - (sigma[0, 0] + sigma[1, 1] + sigma[2, 2]) / 3.0 * np.eye(3)[:, :, None, None]
+        return np.sqrt(1.5 * np.einsum("ijeq,ijeq->eq", dev, dev)).mean(axis=1)
+
     def strain_energy(self, u: np.ndarray) -> float:
         """int (lambda/2 tr(E)^2 + mu E : E) dV, J."""
         _, E, _ = self._stress(u)

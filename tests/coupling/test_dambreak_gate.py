@@ -12,7 +12,7 @@ G = 9.81
 
 
 def params(**overrides):
-    return resolve_params(dambreak_gate.PRESETS, "coarse", {"dim": 2, **overrides})[1]
+    return resolve_params(dambreak_gate.PRESETS, "coarse-2d", overrides)[1]
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +79,71 @@ def test_gate_2d_opens_without_leaking():
     assert np.all(np.diff(ux) > 0) and 1e-4 < ux[-1] < 5e-3
     assert np.all(result.probes["leak_n"] == 0)
     assert result.timings["coupling"]["iterations_mean"] < 8
+
+
+@pytest.mark.parametrize("case, water, sides", [
+    ("narrow-gate-asym", (0.0, 0.05), [(0.05, 0.065)]),
+    ("narrow-gate-sym", (0.025, 0.075), [(0.01, 0.025), (0.075, 0.09)]),
+])
+def test_narrow_column_is_confined_up_to_the_gate(case, water, sides):
+    """Paper 4.2: the column is half the gate's width (against the side wall z = 0, or
+    centred), held in z by rigid walls 3 l0 thick from the tank's end wall to the gate's
+    wetted face and as high as the tank; the gate and the tank beyond it span the width."""
+    import mpsfsi
+
+    scene = mpsfsi.build_scene(case)
+    p = resolve_params(dambreak_gate.PRESETS, "coarse", {})[1]
+    x0, l0 = p["water_length"], p["l0"]
+    (block,) = scene.fluid.blocks
+    assert (block.lo[2], block.hi[2]) == pytest.approx(water)
+    assert block.hi[0] == x0 == scene.bodies[0].mesh.origin[0]
+    assert scene.bodies[0].mesh.size[2] == scene.fluid.tank.hi[2] == p["width"]
+    walls = scene.fluid.walls[1:]  # after the wall above the gate
+    assert [(w.lo[2], w.hi[2]) for w in walls] == [pytest.approx(s) for s in sides]
+    for w in walls:
+        assert w.lo[:2] == (0.0, 0.0) and w.hi[:2] == (x0, p["tank_height"])
+        assert w.hi[2] - w.lo[2] == pytest.approx(3 * l0)
+    m = build(scene)
+    parts = m.fluid.particles
+    z = parts.x[parts.kind == 0, 2]
+    assert len(z) == round(x0 / l0) * round(p["water_height"] / l0) * round(0.05 / l0)
+    assert water[0] < z.min() and z.max() < water[1]
+    side = (parts.x[:, 0] < x0) & np.any([(parts.x[:, 2] > a) & (parts.x[:, 2] < b) for a, b in sides], axis=0)
+    assert np.all(np.isin(parts.kind[side], (WALL, GHOST)))
+    assert parts.x[side, 0].max() == pytest.approx(x0 - l0 / 2)
+
+
+def test_narrow_layouts_are_3d():
+    with pytest.raises(ValueError, match="layout = 'sym': a column narrower than the gate is 3D; use dim = 3"):
+        dambreak_gate.scene(params(layout="sym"))
+
+
+@pytest.fixture(scope="module")
+def narrow_runs():
+    """The two narrow layouts at the coarse preset, first millisecond (10 steps)."""
+    import mpsfsi
+
+    return {case: simulate(mpsfsi.build_scene(case, t_end=0.001), progress=False).probes
+            for case in ("narrow-gate-asym", "narrow-gate-sym")}
+
+
+def test_centred_column_loads_the_gate_symmetrically(narrow_runs):
+    """Case 2 is mirror-symmetric about z = W/2: probes A and E, B and D move alike (to
+    1e-7 of the largest displacement; measured 6e-9: the iterative solves' tolerances)."""
+    pr = narrow_runs["narrow-gate-sym"]
+    scale = max(np.abs(pr[f"{n}_ux"]).max() for n in "ABCDE")
+    for a, b in (("A", "E"), ("B", "D")):
+        for c in ("ux", "uy"):
+            assert np.abs(pr[f"{a}_{c}"] - pr[f"{b}_{c}"]).max() < 1e-7 * scale
+        assert np.abs(pr[f"{a}_uz"] + pr[f"{b}_uz"]).max() < 1e-7 * scale
+    assert np.all(pr["leak_n"] == 0)
+
+
+def test_column_against_a_side_wall_pushes_its_side_first(narrow_runs):
+    """Case 1: the water side of the free end (A, z = W/10) moves downstream first; the dry
+    side (E) barely (measured A 1.4e-5 m, E 7e-7 m at 1 ms); its cross-section carries the
+    larger displacement."""
+    pr = narrow_runs["narrow-gate-asym"]
+    assert pr["A_ux"][-1] > 10 * abs(pr["E_ux"][-1]) > 0
+    assert pr["section_A_u"][-1] > pr["section_E_u"][-1]
+    assert np.all(pr["leak_n"] == 0)

@@ -39,3 +39,25 @@ def test_strong_coupling_keeps_the_load_bounded_where_css_does_not(css_force, sc
 def test_aitken_refuses_subcycling():
     with pytest.raises(ValueError, match="coupling.k = 2: strong coupling"):
         Coupling(k=2, scheme="aitken")
+
+
+def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
+    """Columns are kept in order; one whose part outside the span of those before it is
+    below ``eps`` of its norm is dropped (the huge IQN-ILS coefficients it would give)."""
+    from mpsfsi.runner import _independent_columns
+
+    rng = np.random.default_rng(0)
+    a, b, c = rng.standard_normal((3, 50))
+    V = np.column_stack([a, b, a + b + 1e-3 * c, c])
+    assert _independent_columns(V, 0.1).tolist() == [0, 1, 3]
+    # kept at a small eps, the third column makes the fourth a combination of the first three
+    assert _independent_columns(V, 1e-6).tolist() == [0, 1, 2]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(filter=1.0), r"coupling.filter = 1.0: must lie in \[0, 1\)"),
+    (dict(tol=1e-3, stall_tol=1e-4), r"coupling.stall_tol = 0.0001: must be >= coupling.tol = 0.001"),
+])
+def test_bad_strong_coupling_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Coupling(scheme="iqn-ils", **kwargs)

@@ -89,3 +89,22 @@ def test_lumped_mass_refused_for_serendipity():
     basis = elasticity.vector_basis(distorted_mesh(), "HexS2")
     with pytest.raises(ValueError, match="lumped"):
         elasticity.mass(basis, 1000.0, lumped=True)
+
+
+def test_section_probe_of_a_bar_in_tension():
+    """A bar (nu = 0) clamped at x = 0 and pulled by a traction t at x = 1: every section
+    carries von Mises stress t, and the plane x = 0.5 cuts the elements spanning 0.25 to
+    0.75, whose largest displacement is t 0.75 / E (uniaxial, exact for these elements)."""
+    from mpsfsi import simulate
+    from mpsfsi.scene import BoxMesh, ElasticBody, Material, Scene, SectionProbe
+
+    t, E = 1e6, 1e9
+    bar = ElasticBody("bar", BoxMesh((1.0, 0.1, 0.1), (4, 1, 1)), Material(1000.0, E, 0.0), element="Hex1",
+                      clamped=("xmin",), traction=(("xmax", (t, 0.0, 0.0)),), gravity=False)
+    scene = Scene(bodies=(bar,), analysis="static", probes=(SectionProbe("mid", "bar", 0.5, axis=0),))
+    probes = simulate(scene, progress=False).probes
+    assert probes["mid_von_mises"][-1] == pytest.approx(t, rel=1e-9)
+    assert probes["mid_u"][-1] == pytest.approx(t * 0.75 / E, rel=1e-9)
+    with pytest.raises(ValueError, match=r"probe far.value = 2.0: the plane x\[0\] = 2.0 misses body 'bar'"):
+        simulate(Scene(bodies=(bar,), analysis="static", probes=(SectionProbe("far", "bar", 2.0, axis=0),)),
+                 progress=False)

@@ -46,6 +46,27 @@ def test_rigid_rotation_is_stress_free():
     assert np.abs(s.svk.internal_force(u)).max() < 1e-12 * abs(s.K).max()
 
 
+def test_von_mises_of_a_rotated_stretch_is_the_stretch_stress():
+    """A uniaxial stretch of 1e-4 then a 0.5 rad rotation: the nonlinear body's Cauchy von
+    Mises stress is the stretch's alone (within 1e-3), where the small-strain one of the
+    same displacement is more than ten times larger."""
+    s = structure()
+    th, e = 0.5, 1e-4
+    R = np.array([[np.cos(th), -np.sin(th), 0.0], [np.sin(th), np.cos(th), 0.0], [0.0, 0.0, 1.0]])
+    x = s.basis.doflocs
+    s.u = np.zeros(s.basis.N)
+    for c, idx in enumerate(s.basis.split_indices()):
+        s.u[idx] = (R @ (x[:, idx] * np.array([[1 + e], [1.0], [1.0]])))[c] - x[c, idx]
+    stretched = structure()
+    for c, idx in enumerate(stretched.basis.split_indices()):
+        stretched.u[idx] = e * x[0, idx] if c == 0 else 0.0
+    want = stretched.von_mises_elements()
+    assert np.allclose(s.von_mises_elements(), want, rtol=1e-3)
+    linear = structure("linear")
+    linear.u = s.u
+    assert np.all(linear.von_mises_elements() > 10 * want)
+
+
 @pytest.mark.parametrize("load, tol", [(1.0, 0.01), (5.0, 0.01)])
 def test_cantilever_matches_the_elastica(load, tol):
     """Tip deflection, shortening and rotation within 1 % of the elastica on 20 Hex2 elements
@@ -90,3 +111,29 @@ def test_newton_without_a_root_raises_with_the_residual():
     with pytest.raises(DivergenceError, match="toy: Newton did not converge in 20 iterations"):
         newton(lambda x: x**2 + 1, lambda x: SimpleNamespace(solve=lambda b: b / (2 * x)), np.array([0.5]),
                1.0, 1e-10, 20, "toy")
+
+
+def test_modified_newton_keeps_a_good_jacobian_and_refactors_a_poor_one():
+    """r(x) = x + 0.1 x^2 - 0.5 from x = 0 with the Jacobian of x = 0 (J = 1): each update
+    cuts |r| about fivefold, so with contraction 0.5 the given factorisation serves to
+    convergence, and with contraction 0.01 it is refactorised; both reach the root."""
+    from types import SimpleNamespace
+
+    from mpsfsi.structure.nonlinear import newton
+
+    root = (-1 + np.sqrt(1 + 0.2)) / 0.2
+    calls = []
+
+    def factor(x):
+        calls.append(float(x[0]))
+        return SimpleNamespace(solve=lambda b, J=1 + 0.2 * x: b / J)
+
+    def residual(x):
+        return x + 0.1 * x**2 - 0.5
+
+    for contraction, refactored in ((0.5, False), (0.01, True)):
+        calls.clear()
+        x, its, _ = newton(residual, factor, np.zeros(1), 1.0, 1e-12, 30, "toy",
+                           solver=factor(np.zeros(1)), contraction=contraction)
+        assert abs(x[0] - root) < 1e-11
+        assert (len(calls) > 1) == refactored
