@@ -82,3 +82,19 @@ def test_pvd_times_round_trip_exactly(tmp_path):
         writer.write(t, particle_frame(np.zeros((1, 2)), {}))
     assert read_pvd(tmp_path / "particles.pvd") == [(t, tmp_path / f"particles_{i:06d}.vtu")
                                                     for i, t in enumerate(times)]
+
+
+def test_snapshot_renders_a_frame_of_a_run_folder(tmp_path):
+    """``plots.snapshot`` renders a run folder's frame (particles and the deformed gate)
+    from the VTU/PVD files alone."""
+    import matplotlib.image
+
+    from mpsfsi.plots import snapshot
+
+    scene = mpsfsi.build_scene("dambreak-gate", t_end=0.004, frame_interval=0.002)
+    mpsfsi.simulate(scene, progress=False, out=tmp_path / "gate")
+    assert [t for t, _ in read_pvd(tmp_path / "gate" / "particles.pvd")] == pytest.approx([0.0, 0.002, 0.004])
+    png = snapshot(tmp_path / "gate", 0.0031, tmp_path / "frame.png", window=(0.0, 0.2, 0.0, 0.16))
+    image = matplotlib.image.imread(png)
+    assert image.shape[0] > 100 and image.shape[1] > 100
+    assert image[..., :3].std() > 0.05  # not blank
