@@ -43,14 +43,16 @@ PRESETS = {
     "coarse-2d": dict(_BASE, dim=2),
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8),
-    "paper": dict(_BASE, l0=0.00125, nx=3, ny=41, nz=16),
+    "paper": dict(_BASE, l0=0.00125, nx=3, ny=41, nz=16, dt=5e-5),
     "experiment": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8, thickness=0.005),
 }
 """``coarse-2d``: the 2D scene at l0 = 5 mm, gate 1 x 16 HexS2 (what ``mpsfsi run``
 runs: about two minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
 ``medium``: l0 = 2.5 mm, 2 x 41 x 8; ``paper``: Table 4, l0 = 1.25 mm, 3 x 41 x 16
-(732,240 fluid particles in 3D: an overnight run); ``experiment``: the medium preset
-with the experiment's 5 mm gate. ``--set dim=2`` gives the 2D scene of any preset.
+(732,240 fluid particles in 3D: an overnight run) at dt = 5e-5 s (the paper's 1e-4 s
+exceeds the CFL limit of Eq 20 at C = 0.2 once the jet under the gate passes 2.5 m/s:
+at t = 0.067 s in 2D); ``experiment``: the medium preset with the experiment's 5 mm
+gate. ``--set dim=2`` gives the 2D scene of any preset.
 
 The numerical fluid parameters are those of the ``dambreak`` case (Laplacian radius
 3.1 l0, p_j - p_min gradient), with which the free dam break is stable; the gap
