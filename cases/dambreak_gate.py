@@ -33,7 +33,7 @@ LAYOUTS = ("full", "asym", "sym")
 """``layout``: the water column spans the width (``full``, 4.1), or half of it against
 the side wall z = 0 (``asym``, case 1 of 4.2) or centred (``sym``, case 2)."""
 
-_BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, scheme="iqn-ils", transfer="shape",
+_BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, mode="fluid-substeps", scheme="iqn-ils", transfer="shape",
              water_length=0.1, water_height=0.14, tank_length=0.4, tank_height=0.16, width=0.1,
              gate_length=0.079, thickness=0.004, gap=0.001, rho_gate=1100.0, E=10e6, nu=0.3,
              element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
@@ -121,7 +121,7 @@ def scene(p: dict) -> Scene:
     if dim == 3:  # the cross-sections through the probes (Fig 28)
         probes += tuple(SectionProbe(f"section_{n}", "gate", pt[2]) for n, pt in points.items())
     return Scene(bodies=(gate_body(p),), fluid=fluid, probes=probes,
-                 coupling=Coupling(k=p["k"], transfer=p["transfer"], scheme=p["scheme"]),
+                 coupling=Coupling(k=p["k"], mode=p["mode"], transfer=p["transfer"], scheme=p["scheme"]),
                  dt=p["dt"], t_end=p["t_end"], output_interval=p["output_interval"],
                  frame_interval=p["frame_interval"])
 

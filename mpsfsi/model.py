@@ -35,6 +35,10 @@ class Model:
     coupling_scale : float, m
         Largest displacement increment of a strongly coupled step so far (the
         convergence scale).
+    coupling_imbalance, coupling_peak, coupling_growth : dict
+        Per body under staggered coupling: the energy its interface created (J), the
+        largest kinetic + strain energy it had (J), and the last cycle's created
+        energy with the count of cycles it grew in a row (``runner._check_added_mass``).
     fluid_depth : float, m
         Width in z that a 2D fluid's energies (J/m) count over in the system energy:
         that of the wetted slabs (1 m in 3D, or 2D without a body).
@@ -48,6 +52,9 @@ class Model:
     coupling_iterations: list = field(default_factory=list)
     coupling_stalled: list = field(default_factory=list)
     coupling_scale: float = 0.0
+    coupling_imbalance: dict = field(default_factory=dict)
+    coupling_peak: dict = field(default_factory=dict)
+    coupling_growth: dict = field(default_factory=dict)
     fluid_depth: float = 1.0
 
     @property

@@ -38,7 +38,7 @@ def compare(path: str | Path, title: str, panels: list[dict]) -> Path:
 
 
 def snapshot(run_dir: str | Path, t: float, path: str | Path, z: float | None = None,
-             window: tuple[float, float, float, float] | None = None) -> Path:
+             window: tuple[float, float, float, float] | None = None, title: str | None = None) -> Path:
     """Save the frame of a run folder nearest to time ``t`` (s): particles coloured by
     pressure, walls grey, and each body's deformed mesh (its VTU frames; x-y view).
 
@@ -53,6 +53,8 @@ def snapshot(run_dir: str | Path, t: float, path: str | Path, z: float | None = 
         In 3D, show the particles within one spacing of this plane (default: all).
     window : (x0, x1, y0, y1), optional, m
         The region shown (default: everything).
+    title : str, optional
+        Shown before the frame's time (default: the folder's name).
     """
     import matplotlib
 
@@ -96,7 +98,7 @@ def snapshot(run_dir: str | Path, t: float, path: str | Path, z: float | None = 
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{run_dir.name}, t = {t_frame:.3f} s")
+    ax.set_title(f"{title or run_dir.name}, t = {t_frame:.3f} s")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

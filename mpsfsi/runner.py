@@ -153,6 +153,8 @@ class _Recorder:
         for bname, s in m.structures.items():
             e = s.energies()
             row.update({f"{bname}_{k}": v for k, v in e.items()})
+            if bname in m.coupling_imbalance:
+                row[f"{bname}_interface_imbalance"] = m.coupling_imbalance[bname]
             system += e["kinetic"] + e["strain"] + e["gravity"]
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
@@ -395,6 +397,9 @@ class _Run:
         self.model.coupling_iterations[:] = state.get("coupling_iterations", [])
         self.model.coupling_stalled[:] = state.get("coupling_stalled", [])
         self.model.coupling_scale = state.get("coupling_scale", 0.0)
+        self.model.coupling_imbalance.update(state.get("coupling_imbalance", {}))
+        self.model.coupling_peak.update(state.get("coupling_peak", {}))
+        self.model.coupling_growth.update(state.get("coupling_growth", {}))
         self.position, self.due.next = state["position"], state["next_sample"]
 
     def fluid_step(self, dt: float) -> None:
@@ -436,6 +441,9 @@ class _Run:
                  "recorder": self.rec.state(), "quasi_newton": [(V.copy(), W.copy()) for V, W in self.quasi_newton.old],
                  "coupling_iterations": list(self.model.coupling_iterations),
                  "coupling_stalled": list(self.model.coupling_stalled), "coupling_scale": self.model.coupling_scale,
+                 "coupling_imbalance": dict(self.model.coupling_imbalance),
+                 "coupling_peak": dict(self.model.coupling_peak),
+                 "coupling_growth": dict(self.model.coupling_growth),
                  "position": self.position, "next_sample": self.due.next}
         path = write_checkpoint(self.out, self._header(), state)
         self._last_checkpoint = time.monotonic()
@@ -602,9 +610,10 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
     vanishes where the structure turns). A guess whose fluid or structure step
     fails is moved half way back to the last one that did not (at most
     ``MAX_HALVINGS`` times). A step whose residual has not fallen 10 % below its
-    lowest for ``STALL`` iterations is accepted if |r| <= stall_tol * s (the fluid's discrete
-    switches, free surface and collisions, can keep it from falling further) and
-    recorded in ``model.coupling_stalled``.
+    lowest for ``STALL`` iterations, or is still above tol at ``max_iterations``, is
+    accepted if |r| <= stall_tol * s (the fluid's discrete switches, free surface and
+    collisions, can keep it from falling further) and recorded in
+    ``model.coupling_stalled``.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
@@ -663,7 +672,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
         scale = max(step, model.coupling_scale, 1e-300)
         if norm < 0.9 * best[0]:
             best = (norm, it)
-        stalled = it - best[1] >= STALL and norm <= cfg.stall_tol * scale
+        stalled = (it - best[1] >= STALL or it == cfg.max_iterations) and norm <= cfg.stall_tol * scale
         if norm <= cfg.tol * scale or stalled:
             if qn is not None:
                 qn.finish()
@@ -684,6 +693,48 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
                           f"(|r| / s = {norm / scale:.2e} > tol = {cfg.tol:g}); raise max_iterations or lower dt")
 
 
+ADDED_MASS_GROWTH = 10.0
+"""Growth per cycle of the energy a staggered interface creates that, kept up for
+``ADDED_MASS_CYCLES`` cycles, is taken for the added-mass instability."""
+ADDED_MASS_CYCLES = 2
+ADDED_MASS_EXCESS = 2.0
+"""Created energy, as a multiple of the body's largest kinetic + strain energy, taken
+for a slowly growing instability after 20 cycles."""
+
+
+def _added_mass(model: Model, name: str, cycle: int, why: str) -> DivergenceError:
+    s = model.structures[name]
+    return DivergenceError(
+        f"{name}: added-mass instability of the staggered coupling at cycle {cycle} (t = {s.time:.4g} s): {why}; "
+        "use Coupling(scheme='iqn-ils') (or 'aitken') for a structure this light against the water it moves")
+
+
+def _check_added_mass(model: Model, name: str, cycle: int, created: float) -> None:
+    """Stop a staggered (CSS) run whose interface creates energy: the added-mass
+    instability of a structure that is light against the fluid it moves.
+
+    ``created`` = f . (u_n+1 - u_n - v_n dt) is the work the structure received from
+    the interface forces f in this cycle minus the work the fluid gave them while the
+    interface moved at v_n; ``model.coupling_imbalance[name]`` sums it. A stable
+    coupling keeps it O(dt) and of either sign. The instability multiplies it by
+    about the ratio of added to structural mass every cycle: the run stops once it
+    grew ``ADDED_MASS_GROWTH``-fold in ``ADDED_MASS_CYCLES`` cycles in a row with the
+    sum above half the body's largest kinetic + strain energy, or (a slow growth) once
+    the sum exceeds ``ADDED_MASS_EXCESS`` times that energy after 20 cycles.
+    """
+    e = model.structures[name].energies()
+    peak = model.coupling_peak[name] = max(model.coupling_peak.get(name, 0.0), e["kinetic"] + e["strain"])
+    made = model.coupling_imbalance[name]
+    last = model.coupling_growth.get(name, (0.0, 0))
+    streak = last[1] + 1 if created > ADDED_MASS_GROWTH * last[0] > 0 else 0
+    model.coupling_growth[name] = (created, streak)
+    fast = streak >= ADDED_MASS_CYCLES and made > 0.5 * peak
+    slow = cycle >= 20 and made > ADDED_MASS_EXCESS * peak
+    if (fast or slow) and peak > 0:
+        raise _added_mass(model, name, cycle, f"the interface created {made:.3e} J against the body's largest "
+                                              f"kinetic + strain energy {peak:.3e} J")
+
+
 def _run_coupled(run: _Run, progress: bool) -> int:
     """CSS (Fig 3a): k fluid steps with the interface moving at the velocity of t_n,
     then one structure step under the mean interface pressure of those k steps
@@ -700,6 +751,9 @@ def _run_coupled(run: _Run, progress: bool) -> int:
     n_cycles = int(round(scene.t_end / (dt_f * (cfg.k if cfg.mode == "fluid-substeps" else 1))))
     loads = {name: np.zeros(model.structures[name].basis.N) for name in model.interfaces}
     run.rec.loads = loads
+    if cfg.scheme == "css":
+        for name in model.interfaces:
+            model.coupling_imbalance[name] = 0.0
     run.begin()
     fluid_steps = cfg.k if cfg.mode == "fluid-substeps" else 1
     struct_steps = 1 if cfg.mode == "fluid-substeps" else cfg.k
@@ -712,18 +766,30 @@ def _run_coupled(run: _Run, progress: bool) -> int:
             continue
         x, v = css.interface_state()
         p_sum = {name: 0.0 for name in model.interfaces}
-        for j in range(fluid_steps):
-            _check_cfl(f, dt_f)
-            f.set_moving(x[:, : f.params.dim] + j * dt_f * v[:, : f.params.dim], v[:, : f.params.dim])
-            run.fluid_step(dt_f)
-            for name, p in css.wall_pressures().items():
-                p_sum[name] = p_sum[name] + p
+        try:
+            for j in range(fluid_steps):
+                _check_cfl(f, dt_f)
+                f.set_moving(x[:, : f.params.dim] + j * dt_f * v[:, : f.params.dim], v[:, : f.params.dim])
+                run.fluid_step(dt_f)
+                for name, p in css.wall_pressures().items():
+                    p_sum[name] = p_sum[name] + p
+        except (ValueError, DivergenceError) as err:
+            # a fluid that fails right after the interface's energy grew tenfold: the instability did it
+            growing = [n for n, (_, streak) in model.coupling_growth.items() if streak >= 1]
+            if growing:
+                raise _added_mass(model, growing[0], cycle, f"the fluid failed ({err})") from err
+            raise
         for name, itf in model.interfaces.items():
             s = model.structures[name]
             loads[name] = itf.nodal_forces(p_sum[name] / fluid_steps)
+            u_n, v_n = s.u.copy(), s.v.copy()
             for _ in range(struct_steps):
                 s.step(s.f_ext + loads[name])
             if not np.all(np.isfinite(s.u)):
                 raise DivergenceError(f"{name}: structure diverged in coupling cycle {cycle}")
+            # the structure took f . (u_n+1 - u_n) from the fluid, which gave f . v_n dt_cycle
+            created = float(loads[name] @ (s.u - u_n - v_n * dt_f * fluid_steps))
+            model.coupling_imbalance[name] += created
+            _check_added_mass(model, name, cycle, created)
         run.end_of_step(f.time, cycle == n_cycles)
     return f.n_steps

@@ -402,7 +402,8 @@ class Coupling:
         is below ``filter`` times its norm (QR filtering).
     stall_tol : float
         A step whose residual stopped falling (5 iterations without falling 10 %
-        below its lowest) is accepted when |u_new - u_guess| <= stall_tol s; the
+        below its lowest) or is above tol at ``max_iterations`` is accepted when
+        |u_new - u_guess| <= stall_tol s; the
         summary counts these steps (``coupling.stalled_steps``). The fluid's
         discrete switches (free-surface flags, a wall particle that becomes wet,
         collisions) can hold the residual at about 1e-2 s.

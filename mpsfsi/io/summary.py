@@ -55,7 +55,7 @@ def write_summary(out: Path, case: str, preset: str, params: dict, result, metri
 def is_energy(key: str) -> bool:
     """Whether series ``key`` is an energy (``Result.energies``) rather than a probe (``Result.probes``)."""
     return key.startswith(("fluid_kinetic", "fluid_potential", "system_total")) or key.rsplit("_", 1)[-1] in (
-        "kinetic", "strain", "gravity", "work", "dissipated", "total")
+        "kinetic", "strain", "gravity", "work", "dissipated", "total", "imbalance")
 
 
 def write_probes(out: Path, result) -> Path:

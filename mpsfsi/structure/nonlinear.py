@@ -41,7 +41,8 @@ class SaintVenantKirchhoff:
     def _stress(self, u):
         H = np.einsum("ace,akeq->ckeq", u[self.vdofs], self.G)  # grad u
         F = H + np.eye(3)[:, :, None, None]
-        E = 0.5 * (np.einsum("ckeq,cleq->kleq", F, F) - np.eye(3)[:, :, None, None])
+        # E = (F^T F - I) / 2 = (H + H^T + H^T H) / 2, without the cancellation of F^T F - I
+        E = 0.5 * (H + H.transpose(1, 0, 2, 3) + np.einsum("ckeq,cleq->kleq", H, H))
         trE = E[0, 0] + E[1, 1] + E[2, 2]
         S = 2.0 * self.mu * E + self.lam * trE * np.eye(3)[:, :, None, None]
         return F, E, S

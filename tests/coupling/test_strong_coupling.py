@@ -19,19 +19,21 @@ def run(scheme):
     return result, force[result.t >= 0.005]
 
 
-@pytest.fixture(scope="module")
-def css_force():
-    return run("css")[1]
+def test_css_stops_with_the_added_mass_diagnosis():
+    """The staggered scheme creates energy at the interface faster than the plate can
+    hold it: the run stops (at cycle 20, t = 0.01 s) and names strong coupling."""
+    from mpsfsi.errors import DivergenceError
+
+    with pytest.raises(DivergenceError, match=r"plate: added-mass instability .* at cycle 20 .*scheme='iqn-ils'"):
+        run("css")
 
 
 @pytest.mark.parametrize("scheme", ["aitken", "iqn-ils"])
-def test_strong_coupling_keeps_the_load_bounded_where_css_does_not(css_force, scheme):
-    """CSS swings the load far beyond the weight of the water (measured -31..8,936 N over
-    0.06 s); sub-iterations keep it within 25 % of rho g H a b = 941.76 N, in at most
-    10 iterations per step."""
+def test_strong_coupling_keeps_the_load_bounded(scheme):
+    """Sub-iterations keep the load within 25 % of rho g H a b = 941.76 N, in at most 10
+    iterations per step."""
     strong, f_strong = run(scheme)
     weight = 941.76
-    assert np.max(np.abs(css_force - weight)) > 0.5 * weight
     assert np.max(np.abs(f_strong - weight)) < 0.25 * weight
     assert strong.timings["coupling"]["iterations_max"] <= 10
 

@@ -1,0 +1,108 @@
+"""Stability at the extremes: each row runs stably for its time or stops with an error
+that says what went wrong and what to change (the README's stability matrix).
+
+The fast rows run the 2D elastic gate (``dambreak-gate``, preset ``coarse-2d``) for a
+few milliseconds; the long rows are marked ``slow`` (``python -m pytest -m slow``).
+"""
+import numpy as np
+import pytest
+
+import mpsfsi
+from mpsfsi.errors import DivergenceError
+
+RUBBER = {}
+LIGHT_01 = {"rho_gate": 100.0}   # rho_s / rho_f = 0.1
+LIGHT_05 = {"rho_gate": 500.0}   # 0.5
+SOFT = {"E": 1e6}
+STEEL = {"E": 200e9, "rho_gate": 7850.0, "nu": 0.3}
+
+
+def gate(t_end=0.005, **overrides):
+    return mpsfsi.simulate(mpsfsi.build_scene("dambreak-gate", "coarse-2d", t_end=t_end, **overrides),
+                           progress=False)
+
+
+@pytest.mark.parametrize("material, subcycling", [
+    (RUBBER, {}), (LIGHT_01, {}), (LIGHT_05, {}), (SOFT, {}),
+    (STEEL, {"t_end": 0.02}), (STEEL, {"t_end": 0.02, "mode": "structure-substeps", "k": 4})],
+    ids=["rubber", "light-0.1", "light-0.5", "soft", "steel", "steel-4-structure-steps"])
+def test_staggered_coupling_stops_at_the_added_mass_instability(material, subcycling):
+    """CSS on the gate: its areal mass (4.4 kg/m2 of rubber, 31 of steel) is below or
+    near the water's added mass, whatever its stiffness. The energy its interface
+    creates grows a hundredfold per step for rubber (the run otherwise ends at step 5
+    on the fluid's CFL check) and slowly for steel (free end swinging by millimetres
+    where its static deflection is 4.8 microns, also with 4 structure steps per fluid
+    step, Fig 3b); both stop with the diagnosis and its cure."""
+    with pytest.raises(DivergenceError, match=r"added-mass instability .* use Coupling\(scheme='iqn-ils'\)"):
+        gate(scheme="css", **material, **subcycling)
+
+
+@pytest.mark.parametrize("material", [LIGHT_01, LIGHT_05, SOFT], ids=["light-0.1", "light-0.5", "soft"])
+def test_strong_coupling_runs_the_light_and_soft_gates(material):
+    """IQN-ILS runs what CSS cannot: the free end moves downstream at every sample, no
+    water passes the gate, a handful of iterations per step."""
+    result = gate(**material)
+    ux = result.probes["C_ux"]
+    assert np.all(np.isfinite(ux)) and np.all(np.diff(ux[1:]) > 0)
+    assert np.all(result.probes["leak_n"] == 0)
+    assert result.timings["coupling"]["iterations_mean"] < 10
+
+
+def test_softer_gate_opens_faster():
+    """E = 1 MPa against the rubber's 10 MPa: after 5 ms the soft free end is further
+    downstream."""
+    assert gate(**SOFT).probes["C_ux"][-1] > gate().probes["C_ux"][-1] > 0
+
+
+def test_steel_gate_swings_about_its_static_deflection():
+    """IQN-ILS on the steel gate (first period 1.8 ms): released under the water, the
+    free end swings about the static deflection of the hydrostatic load, int rho g
+    (H - y) s^2 (3L - s) / (6 E' I) ds = 4.81 microns, by at most as much again (measured
+    mean 5.2, peak 8.4 microns over 10 ms, sampled every ms)."""
+    static = 4.81e-6
+    result = gate(t_end=0.01, output_interval=0.001, **STEEL)
+    ux = result.probes["C_ux"][1:]
+    assert np.abs(np.mean(ux) / static - 1) < 0.3
+    assert 0 < ux.min() and ux.max() < 2.1 * static
+
+
+def test_gate_thinner_than_a_particle():
+    """l0 = 10 mm against the 4 mm gate: the three interface layers still seal it."""
+    result = gate(t_end=0.01, l0=0.01)
+    assert np.all(result.probes["leak_n"] == 0)
+    assert result.probes["C_ux"][-1] > 0
+
+
+def test_fixed_dt_above_the_cfl_limit_is_refused():
+    with pytest.raises(ValueError, match=r"scene.dt = 0.002: above the fluid's CFL limit .* lower dt"):
+        gate(dt=2e-3, t_end=0.01)
+
+
+@pytest.mark.parametrize("courant", [0.5, 0.95])
+def test_tank_at_rest_with_courant_near_one(courant):
+    """The 2D tank at rest for 0.5 s with the adaptive step at C = 0.5 and 0.95: no particle
+    leaves the tank and the floor pressure stays within 5 % of rho g H."""
+    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"dim": 2, "t_end": 0.5, "courant": courant},
+                                      progress=False)
+    assert m["escaped_particles"].value == 0
+    assert abs(m["bottom_pressure"].rel_error) < 0.05
+
+
+@pytest.mark.slow
+def test_tank_at_rest_for_20_seconds():
+    """The 2D tank at rest for 20 s of physical time: no particle escapes, the floor
+    pressure stays within 5 % of rho g H and the kinetic energy ends below its peak."""
+    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"dim": 2, "t_end": 20.0}, progress=False)
+    assert m["escaped_particles"].value == 0
+    assert abs(m["bottom_pressure"].rel_error) < 0.05
+    assert m["kinetic_energy_final_over_peak"].value < 0.5
+
+
+@pytest.mark.slow
+def test_water_at_rest_on_an_elastic_floor_for_a_second():
+    """The coarse hydrostatic plate (water on an aluminium plate) for 1 s: the system
+    energy drifts by less than 1 % and the force on the plate settles within 1 % of the
+    water's weight."""
+    _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse", {"t_end": 1.0}, progress=False)
+    assert m["energy_drift"].value < 0.01
+    assert abs(m["plate_force"].rel_error) < 0.01
