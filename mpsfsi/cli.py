@@ -2,7 +2,8 @@
 
 A run checkpoints its state (``--checkpoint-every SECONDS``, at its end and on
 Ctrl-C, which exits with status 130); ``mpsfsi run --resume DIR`` continues the run
-in DIR from its latest checkpoint, with the case and parameters stored there.
+in DIR from its latest checkpoint, with the case and parameters stored there
+(``--set t_end=...`` alone may change, to run on or stop earlier).
 """
 from __future__ import annotations
 
@@ -58,10 +59,12 @@ def _resumed_run(args) -> tuple[str, str, dict, Path]:
                          "(no case in it); resume it with mpsfsi.simulate(scene, resume=...)")
     if args.case not in (None, meta["case"]):
         raise ValueError(f"--resume {str(folder)!r}: the run there is of case {meta['case']!r}, not {args.case!r}")
-    if args.preset or args.set or (args.out and Path(args.out).resolve() != folder.resolve()):
+    sets = _parse_sets(args.set)
+    if args.preset or set(sets) - {"t_end"} or (args.out and Path(args.out).resolve() != folder.resolve()):
         raise ValueError(f"--resume {str(folder)!r}: the preset, parameters and output folder come from the "
-                         "checkpoint; drop --preset, --set and --out")
-    return meta["case"], meta["preset"], meta["params"], folder
+                         "checkpoint; drop --preset, --set (all but --set t_end=..., to run on or stop "
+                         "earlier) and --out")
+    return meta["case"], meta["preset"], {**meta["params"], **sets}, folder
 
 
 def cmd_run(args) -> int:
@@ -73,6 +76,8 @@ def cmd_run(args) -> int:
     if args.resume:
         name, preset, params, out = _resumed_run(args)
         module = load_case(name)
+        # a parameter that the case gained after the run started keeps its preset value
+        params = {**module.PRESETS.get(preset, {}), **params}
     else:
         name = args.case or cases.DEFAULT_CASE
         module = load_case(name)

@@ -204,6 +204,20 @@ def test_cli_interrupt_then_resume_writes_the_uninterrupted_probes(tmp_path, mon
     assert mpsfsi.load(part).summary["parameters"]["periods"] == 2.0
 
 
+def test_cli_resume_can_run_a_finished_run_further(tmp_path, sorted_amg):
+    """``--resume DIR --set t_end=...`` continues a finished run (its final checkpoint) to
+    a later time: the probes equal those of one run to that time; other ``--set`` keys
+    are refused on resume."""
+    argv = ["run", "dambreak-gate", "--no-progress"]
+    assert main([*argv, "--set", "t_end=0.004", "--out", str(tmp_path / "full")]) == 0
+    part = tmp_path / "part"
+    assert main([*argv, "--set", "t_end=0.002", "--out", str(part)]) == 0
+    assert main(["run", "--resume", str(part), "--set", "t_end=0.004", "--no-progress"]) == 0
+    assert (part / "probes.csv").read_text() == (tmp_path / "full" / "probes.csv").read_text()
+    assert mpsfsi.load(part).summary["parameters"]["t_end"] == 0.004
+    assert main(["run", "--resume", str(part), "--set", "l0=0.01"]) == 2
+
+
 @pytest.mark.parametrize("make", [lambda p: p.mkdir(), lambda p: None])
 def test_cli_resume_without_checkpoint_names_the_folder(tmp_path, capsys, make):
     folder = tmp_path / "empty"
