@@ -30,7 +30,7 @@ def cmd_list(_args) -> int:
     for name in cases.CASES:
         module = load_case(name)
         summary = (module.__doc__ or "").strip().splitlines()[0]
-        print(f"{name:18s} presets: {', '.join(module.PRESETS):28s} {summary}")
+        print(f"{name:18s} presets: {', '.join(module.PRESETS):44s} {summary}")
     return 0
 
 
