@@ -600,7 +600,7 @@ STALL = 5
 coupled step has stalled."""
 
 
-def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -> int:
+def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, restart: bool = False) -> int:
     """One strongly coupled step: repeat fluid then structure from the state at t_n until
     the structure's displacement converges, the guess updated by Aitken relaxation or
     IQN-ILS (``scene.coupling.scheme``). Returns the number of iterations.
@@ -613,7 +613,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
     lowest for ``STALL`` iterations, or is still above tol at ``max_iterations``, is
     accepted if |r| <= stall_tol * s (the fluid's discrete switches, free surface and
     collisions, can keep it from falling further) and recorded in
-    ``model.coupling_stalled``.
+    ``model.coupling_stalled``. An IQN-ILS step that fails to converge is repeated
+    once from t_n (``restart``) without the earlier steps' differences.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
@@ -648,13 +649,16 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
 
     previous, halvings = None, 0  # the last guess that gave an output
     best = (np.inf, 0)  # smallest residual norm and its iteration
+    def back_to_t_n():
+        restore_fluid(f, fluid0)
+        f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
+        for name, s in bodies.items():
+            for k in fields:
+                setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
+
     for it in range(1, cfg.max_iterations + 1):
         if it > 1:
-            restore_fluid(f, fluid0)
-            f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
-            for name, s in bodies.items():
-                for k in fields:
-                    setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
+            back_to_t_n()
         try:
             out = iterate(guess)
         except (DivergenceError, ValueError):
@@ -689,6 +693,12 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int) -
             omega = -omega * float(r_prev @ dr) / max(float(dr @ dr), 1e-300)
         r_prev = r
         guess = guess + omega * r
+    if qn is not None and qn.old and not restart:
+        # the earlier steps' differences can mislead where the flow changes abruptly: once
+        # more from t_n with this step's own iterations only
+        qn.old = []
+        back_to_t_n()
+        return cfg.max_iterations + _strong_step(run, css, dt, loads, cycle, restart=True)
     raise DivergenceError(f"strong coupling did not converge in {cfg.max_iterations} iterations at step {cycle} "
                           f"(|r| / s = {norm / scale:.2e} > tol = {cfg.tol:g}); raise max_iterations or lower dt")
 

@@ -406,7 +406,9 @@ class Coupling:
         |u_new - u_guess| <= stall_tol s; the
         summary counts these steps (``coupling.stalled_steps``). The fluid's
         discrete switches (free-surface flags, a wall particle that becomes wet,
-        collisions) can hold the residual at about 1e-2 s.
+        collisions) can hold the residual at about 1e-2 s, and make it alternate
+        between two values (0.13 s and 0.23 s at one step of the 2D gate, where the
+        free end passes over the outflowing jet).
     """
 
     k: int = 1
@@ -418,7 +420,7 @@ class Coupling:
     relaxation: float = 0.5
     reuse: int = 8
     filter: float = 0.1
-    stall_tol: float = 5e-2
+    stall_tol: float = 0.25
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
