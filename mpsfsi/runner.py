@@ -257,8 +257,10 @@ def _blas_threads(model: Model):
     """One BLAS thread while the fluid's Numba kernels own the cores.
 
     OpenBLAS threads spin for a while after each call; a parallel Numba kernel
-    launched meanwhile shares the cores with them. The 2D gate (a small structure
-    solved between fluid steps) ran 1.7x slower with threaded BLAS on 2 cores.
+    launched meanwhile shares the cores with them. On 2 cores the 2D gate's first
+    300 steps took 7.40 s with threaded BLAS against 7.01 s (``python
+    benchmarks/gate_2d.py [--threaded-blas]``, medians of 3), and 1.7x longer when
+    its Newton solves still built a tangent at every iteration.
     """
     if model.fluid is None:
         return nullcontext()
