@@ -64,7 +64,7 @@ sqrt(E' I / (rho A L^4)) = 65 rad/s in plane strain) and about 0.5 for the
 element-scale modes near 1e5 rad/s. The MPS pressure is noisy at the particle scale;
 undamped (``beta2 = 0``), Newmark's average acceleration keeps every mode that noise
 excites, and the strongly coupled iteration stopped converging near t = 0.1 s in the
-2D coarse run."""
+2D coarse run. With ``beta2 = 3e-6`` the peaks move by 1.3 % (u_x) and 4.8 % (u_y)."""
 
 
 def gate_body(p: dict) -> ElasticBody:
