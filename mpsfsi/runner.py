@@ -651,6 +651,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
 
     previous, halvings = None, 0  # the last guess that gave an output
     best = (np.inf, 0)  # smallest residual norm and its iteration
+
     def back_to_t_n():
         restore_fluid(f, fluid0)
         f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
