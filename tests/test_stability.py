@@ -102,7 +102,8 @@ def test_tank_at_rest_for_20_seconds():
 def test_water_at_rest_on_an_elastic_floor_for_a_second():
     """The coarse hydrostatic plate (water on an aluminium plate) for 1 s: the system
     energy stays within 3 % (measured drift 2.0 %; 9.7e-4 over the preset's 0.06 s) and
-    the force on the plate within 1 % of the water's weight."""
+    the force on the plate within 1 % of the water's weight. Fails today: the force
+    falls to 592.8 N (-37 %) by 1 s (an open defect, in the README's stability matrix)."""
     _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse", {"t_end": 1.0}, progress=False)
     assert m["energy_drift"].value < 0.03
     assert abs(m["plate_force"].rel_error) < 0.01
