@@ -1,0 +1,43 @@
+"""The gate rows of the README's stability matrix: the 2D elastic gate (``dambreak-gate``,
+``coarse-2d``) under the staggered scheme (CSS, 20 ms) and IQN-ILS (5 ms) for each
+material; prints how each run ended and the coupling iterations (asserts nothing).
+
+    python benchmarks/stability_matrix.py
+"""
+import mpsfsi
+from mpsfsi.errors import DivergenceError
+
+MATERIALS = {
+    "rubber": {},
+    "light-0.5": {"rho_gate": 500.0},
+    "light-0.1": {"rho_gate": 100.0},
+    "soft": {"E": 1e6},
+    "steel": {"E": 200e9, "rho_gate": 7850.0},
+}
+SCHEMES = {
+    "css": {"scheme": "css", "t_end": 0.02},
+    "css, 4 structure steps": {"scheme": "css", "mode": "structure-substeps", "k": 4, "t_end": 0.02},
+    "iqn-ils": {"scheme": "iqn-ils", "t_end": 0.005},
+}
+
+
+def main():
+    for name, material in MATERIALS.items():
+        for scheme, settings in SCHEMES.items():
+            if "k" in settings and name != "steel":
+                continue
+            scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", **material, **settings)
+            try:
+                result = mpsfsi.simulate(scene, progress=False)
+            except DivergenceError as err:
+                print(f"{name:10s} {scheme:24s} stopped: {str(err)[:110]}")
+                continue
+            c = result.timings["coupling"] if "coupling" in result.timings else {}
+            its = (f"{c['iterations_mean']:.2f} iterations per step (max {c['iterations_max']}, "
+                   f"stalled {c['stalled_steps']})" if c else "")
+            print(f"{name:10s} {scheme:24s} ran {result.steps} steps: C_ux {1e3 * result.probes['C_ux'][-1]:.4f} mm "
+                  f"{its}")
+
+
+if __name__ == "__main__":
+    main()
