@@ -135,14 +135,22 @@ def cmd_study(args) -> int:
     preset, _ = resolve_params(module.PRESETS, args.preset, {**fixed, **{k: v[0] for k, v in varies.items()}})
     for point in ladder(varies):
         module.scene(resolve_params(module.PRESETS, preset, {**fixed, **point})[1])  # validate all first
+    reference = args.reference
+    if reference is not None and reference != "finest":
+        try:
+            reference = float(reference)
+        except ValueError:
+            raise ValueError(f"--reference {reference!r}: give a number or 'finest'") from None
+    if reference is not None and args.metric is None:
+        raise ValueError(f"--reference {args.reference}: name the metric it refers to with --metric")
     out = Path(args.out) if args.out else Path("runs") / f"study-{args.case}-{preset}"
     rows = run_study(args.case, varies, preset, fixed, workers=args.workers, scheduler=args.scheduler)
     metric = args.metric or next(k for k in rows[0] if k.endswith("_rel_error") and rows[0][k] is not None)[:-10]
     resolution = args.resolution or (next(iter(varies)) if len(varies) == 1 else None)
-    info = write_study(rows, out, metric, resolution)
+    info = write_study(rows, out, metric, resolution, reference, varied=list(varies))
     print(f"{len(rows)} runs -> {out}/study.csv; Pareto-optimal: {info['pareto']}")
     for i, r in enumerate(rows):
-        err = r.get(f"{metric}_rel_error")
+        err = (r[metric] - info["reference"]) / info["reference"] if "reference" in info else r.get(f"{metric}_rel_error")
         mark = "*" if i in info["pareto"] else " "
         point = ", ".join(f"{k}={r[k]}" for k in varies)
         err_txt = f"{100 * err:+.3f} %" if err is not None else f"{r[metric]:.6g}"
@@ -174,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="a parameter and its values; several --vary give every combination")
     study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed override")
     study.add_argument("--metric", help="metric whose error is studied (default: the first with a reference)")
+    study.add_argument("--reference", metavar="VALUE|finest",
+                       help="measure the metric's error against VALUE, or against the last (finest) run")
     study.add_argument("--resolution", help="parameter for the convergence plot (default: the only varied one)")
     study.add_argument("--workers", type=int, default=1, help="parallel processes on this machine")
     study.add_argument("--scheduler", help="Dask distributed scheduler address (tcp://host:port)")

@@ -176,15 +176,36 @@ def pareto(cost, error) -> np.ndarray:
     return keep
 
 
-def write_study(rows: list[dict], out, metric: str, resolution: str | None = None) -> dict:
+def write_study(rows: list[dict], out, metric: str, resolution: str | None = None,
+                reference: float | str | None = None, varied=()) -> dict:
     """Write ``study.csv`` and the plots ``front.png`` (|error| of ``metric`` vs wall time,
     Pareto-optimal runs marked) and, for a numeric ``resolution`` parameter,
     ``convergence.png`` with the observed order and the Richardson value.
 
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`run_study`, in ladder order.
+    out : path
+        Output folder (created).
+    metric : str
+        The metric studied. Its error is the case's ``METRIC_rel_error`` unless
+        ``reference`` is given.
+    resolution : str, optional
+        The varied parameter of the convergence plot. With other ``varied``
+        parameters, the plot uses the runs at their last (finest) values.
+    reference : float or 'finest', optional
+        Value the error is measured against, written as ``METRIC_error_vs_reference``
+        (relative); 'finest' is the metric of the last run of the ladder (list each
+        parameter's values coarse to fine), for cases without an external reference.
+    varied : sequence of str
+        The varied parameters (the keys of ``run_study``'s ``varies``).
+
     Returns
     -------
     dict
-        ``pareto`` (row indices) and, with ``resolution``, ``order`` and ``extrapolated``.
+        ``pareto`` (row indices), ``reference`` (the value used, if any) and, with
+        ``resolution``, ``order`` and ``extrapolated``.
     """
     import csv
     from pathlib import Path
@@ -196,16 +217,24 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    info = {}
+    if reference is not None:
+        ref = float(rows[-1][metric] if reference == "finest" else reference)
+        if not (np.isfinite(ref) and ref != 0):
+            raise ValueError(f"reference = {reference!r}: gives {ref}; the error needs a finite, non-zero value")
+        info["reference"] = ref
+        rows = [{**r, f"{metric}_error_vs_reference": (r[metric] - ref) / ref} for r in rows]
     keys = list(dict.fromkeys(k for r in rows for k in r))
     with (out / "study.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, keys)
         w.writeheader()
         w.writerows(rows)
-    err_key = f"{metric}_rel_error" if rows and rows[0].get(f"{metric}_rel_error") is not None else metric
+    err_key = (f"{metric}_error_vs_reference" if reference is not None
+               else f"{metric}_rel_error" if rows and rows[0].get(f"{metric}_rel_error") is not None else metric)
     err = np.array([abs(r[err_key]) for r in rows], float)
     cost = np.array([r["wall_time"] for r in rows], float)
     front = pareto(cost, err)
-    info = {"pareto": [int(i) for i in np.nonzero(front)[0]]}
+    info["pareto"] = [int(i) for i in np.nonzero(front)[0]]
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.loglog(cost, err, "o", color="0.6", label="runs")
     order = np.argsort(cost[front])
@@ -216,13 +245,17 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     fig.tight_layout()
     fig.savefig(out / "front.png", dpi=120)
     plt.close(fig)
-    if resolution is not None and len({r[resolution] for r in rows}) >= 3:
-        h = np.array([r[resolution] for r in rows], float)
-        f = np.array([r[metric] for r in rows], float)
+    ladder_rows = [i for i, r in enumerate(rows)
+                   if all(r[k] == rows[-1][k] for k in varied if k != resolution)]
+    if resolution is not None and len({rows[i][resolution] for i in ladder_rows}) >= 3:
+        h = np.array([rows[i][resolution] for i in ladder_rows], float)
+        f = np.array([rows[i][metric] for i in ladder_rows], float)
+        err = err[ladder_rows]
         info["order"] = observed_order(h, f)
         info["extrapolated"] = richardson(h, f, info["order"]) if np.isfinite(info["order"]) else float("nan")
         fig, ax = plt.subplots(figsize=(6, 4))
-        ax.loglog(h, np.maximum(err, 1e-300), "o-")
+        shown = err > 0     # the reference run itself when reference = 'finest'
+        ax.loglog(h[shown], err[shown], "o-")
         ax.set_xlabel(resolution)
         ax.set_ylabel(f"|{err_key}|")
         ax.set_title(f"observed order {info['order']:.2f}")

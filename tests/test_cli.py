@@ -39,6 +39,9 @@ def test_run_writes_summary_and_probes(tmp_path):
     (["run", "plate-static", "--set", "layers=two"], "expected a int"),
     (["run", "plate-static", "--set", "E=-1"], "material.E = -1.0"),
     (["run", "plate-static", "--set", "element=Hex27"], "element = 'Hex27'"),
+    (["study", "plate-static", "--vary", "grid=0.2", "--reference", "finest"], "name the metric"),
+    (["study", "plate-static", "--vary", "grid=0.2", "--reference", "best", "--metric", "center_deflection"],
+     "give a number or 'finest'"),
 ])
 def test_bad_input_exits_nonzero_and_writes_nothing(tmp_path, capsys, argv, match):
     out = tmp_path / "never"

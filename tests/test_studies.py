@@ -53,3 +53,21 @@ def test_scheduler_without_dask_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # makes the import fail
     with pytest.raises(ValueError, match="Dask is not installed"):
         run_study("plate-static", {"grid": [0.2]}, scheduler="tcp://127.0.0.1:1")
+
+
+def test_study_against_its_finest_run(tmp_path):
+    """With reference = 'finest' the error is measured against the last run, and the
+    convergence ladder uses the runs at the other parameters' last values: for
+    f = 1 + h^2 there (and a different law elsewhere) the observed order is 2."""
+    rows = [{"h": h, "k": k, "f": (1 + h**2) if k == 1 else (5 + h), "wall_time": 1 / h}
+            for k in (2, 1) for h in (0.4, 0.2, 0.1)]
+    info = write_study(rows, tmp_path, "f", resolution="h", reference="finest", varied=["h", "k"])
+    assert info["reference"] == 1.01
+    assert abs(info["order"] - 2) < 1e-9
+    assert abs(info["extrapolated"] - 1) < 1e-12
+    table = list(csv.DictReader((tmp_path / "study.csv").open()))
+    for r, row in zip(rows, table):
+        assert float(row["f_error_vs_reference"]) == (r["f"] - 1.01) / 1.01
+    assert (tmp_path / "convergence.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="reference"):
+        write_study([{**r, "f": 0.0} for r in rows], tmp_path, "f", reference="finest")
