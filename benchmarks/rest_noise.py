@@ -1,0 +1,67 @@
+"""Water at rest in a rigid box tank, fluid only: how the kinetic energy of a column
+that should stay at rest grows (the open rest defect of the README's stability matrix).
+
+The tank is that of ``hydrostatic-plate`` (0.4 m wide, water 0.6 m deep) with rigid
+walls, at rest on the lattice at t = 0. Every ``--every`` seconds it prints the fluid's
+kinetic energy (J, J/m in 2D), its RMS and largest particle speed (m/s) and where
+the fastest particle is (asserts nothing). ``--set NAME=VALUE`` changes an
+``MPSParams`` field (``gradient=pmin``, ``gamma=0.2``, ``dt_max=2.5e-4`` ...).
+
+    python benchmarks/rest_noise.py --dim 2 --l0 0.04 --t-end 1.0
+    python benchmarks/rest_noise.py --dim 3 --l0 0.04 --t-end 1.2 --set gradient=pmin
+"""
+import argparse
+import dataclasses
+
+import numpy as np
+
+from mpsfsi.case import parse_value
+from mpsfsi.fluid import FLUID, MPSParams, MPSSolver, Particles, box_tank, fluid_block
+
+WIDTH, DEPTH = 0.4, 0.6
+
+
+def tank(dim: int, l0: float) -> Particles:
+    """The water column and its tank (walls 1.25 times the water depth high)."""
+    lo = (0.0, 0.0, 0.0)[:dim]
+    hi = (WIDTH, round(1.25 * DEPTH / l0) * l0, WIDTH)[:dim]
+    water = fluid_block(lo, (WIDTH, DEPTH, WIDTH)[:dim], l0, tank=(lo, hi))
+    return Particles.concatenate(box_tank(lo, hi, l0), water)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--dim", type=int, default=2)
+    ap.add_argument("--l0", type=float, default=0.04)
+    ap.add_argument("--t-end", type=float, default=1.0)
+    ap.add_argument("--every", type=float, default=0.05)
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    args = ap.parse_args()
+    fields = {f.name for f in dataclasses.fields(MPSParams)}
+    extra = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        if name not in fields:
+            raise SystemExit(f"--set {item}: MPSParams has no field {name!r}")
+        extra[name] = parse_value(value)
+    params = MPSParams(**{"l0": args.l0, "dim": args.dim, "dt_max": 1e-3, **extra})
+    particles = tank(args.dim, args.l0)
+    solver = MPSSolver(particles, params)
+    fluid = np.flatnonzero(particles.kind == FLUID)
+    mass = solver.particle_mass
+    print(f"{args.dim}D, l0 = {args.l0} m, {len(fluid)} fluid particles, {params}")
+    next_print = args.every
+    while solver.time < args.t_end * (1 - 1e-12):
+        solver.step()
+        if solver.time >= next_print * (1 - 1e-9):
+            state = solver.particles
+            speed = np.linalg.norm(state.v[fluid], axis=1)
+            k = fluid[np.argmax(speed)]
+            print(f"t = {solver.time:6.3f} s  kinetic {0.5 * mass * np.sum(speed**2):.3e}  "
+                  f"rms speed {np.sqrt(np.mean(speed**2)):.4f}  max {speed.max():.3f} m/s "
+                  f"at {np.round(state.x[k], 3).tolist()}", flush=True)
+            next_print += args.every
+
+
+if __name__ == "__main__":
+    main()
