@@ -17,7 +17,17 @@ import cases
 
 @dataclass(frozen=True)
 class Metric:
-    """A measured value with its reference, as written to ``summary.json``."""
+    """A measured value with its reference, as written to ``summary.json``.
+
+    Parameters
+    ----------
+    value : float
+        The measured value, in ``unit``.
+    reference : float or None
+        The reference value, in ``unit``, or None without a reference.
+    unit : str
+        The unit of ``value`` and ``reference`` (e.g. ``'m'``).
+    """
 
     value: float
     reference: float | None
@@ -31,6 +41,13 @@ class Metric:
         return (self.value - self.reference) / self.reference
 
     def as_dict(self) -> dict:
+        """The metric as a plain dict, as written to ``summary.json``.
+
+        Returns
+        -------
+        dict
+            ``value``, ``reference``, ``rel_error`` and ``unit``.
+        """
         return {"value": self.value, "reference": self.reference,
                 "rel_error": self.rel_error, "unit": self.unit}
 
@@ -41,14 +58,42 @@ def _suggest(word: str, options) -> str:
 
 
 def load_case(name: str):
-    """The case module called ``name`` (e.g. ``'plate-static'``)."""
+    """The case module called ``name`` (e.g. ``'plate-static'``).
+
+    Parameters
+    ----------
+    name : str
+        The case name, a key of ``cases.CASES``.
+
+    Returns
+    -------
+    module
+        The imported case module.
+
+    Raises
+    ------
+    ValueError
+        For an unknown case (the nearest name is suggested).
+    """
     if name not in cases.CASES:
         raise ValueError(f"case = {name!r} does not exist{_suggest(name, cases.CASES)}")
     return importlib.import_module(f"cases.{cases.CASES[name]}")
 
 
 def parse_value(text: str):
-    """A ``--set`` value: int, float, bool or string."""
+    """A ``--set`` value: int, float, bool or string.
+
+    Parameters
+    ----------
+    text : str
+        The value as written on the command line.
+
+    Returns
+    -------
+    int, float, bool or str
+        ``true``/``false`` (any case) as bool, else the first of int and float that
+        parses, else ``text`` unchanged.
+    """
     low = text.strip().lower()
     if low in ("true", "false"):
         return low == "true"
@@ -62,6 +107,22 @@ def parse_value(text: str):
 
 def resolve_params(presets: dict, preset: str | None, overrides: dict) -> tuple[str, dict]:
     """The parameters of ``preset`` (default: the first) updated by ``overrides``.
+
+    Parameters
+    ----------
+    presets : dict
+        The case's ``PRESETS``: preset name to parameter dict.
+    preset : str or None
+        The preset name; None for the first one.
+    overrides : dict
+        Parameter name to value; a value for a float parameter is converted to float.
+
+    Returns
+    -------
+    preset : str
+        The resolved preset name.
+    params : dict
+        A copy of the preset's parameters with ``overrides`` applied.
 
     Raises
     ------
@@ -98,12 +159,32 @@ def run_case(name: str, preset: str | None = None, overrides: dict | None = None
              progress: bool = True):
     """Run case ``name`` at ``preset`` with parameter ``overrides``.
 
+    Parameters
+    ----------
+    name : str
+        The case name (e.g. ``'plate-static'``).
+    preset : str or None, optional
+        The preset name; None for the case's first (default) preset.
+    overrides : dict or None, optional
+        Parameter name to value, applied to the preset (see :func:`resolve_params`).
+    progress : bool, optional
+        Show the simulation's progress (passed to :func:`mpsfsi.runner.simulate`).
+
     Returns
     -------
     preset : str
+        The resolved preset name.
     params : dict
+        The parameters the case ran with.
     result : mpsfsi.runner.Result
+        The simulation result.
     metrics : dict of str to Metric
+        The case's metrics.
+
+    Raises
+    ------
+    ValueError
+        For an unknown case, preset or parameter, or a mistyped override.
     """
     from mpsfsi.runner import simulate
 

@@ -27,6 +27,18 @@ def _parse_sets(items: list[str]) -> dict:
 
 
 def cmd_list(_args) -> int:
+    """``mpsfsi list``: print every case with its presets and one-line summary.
+
+    Parameters
+    ----------
+    _args : argparse.Namespace
+        The parsed command line (unused).
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
     for name in cases.CASES:
         module = load_case(name)
         summary = (module.__doc__ or "").strip().splitlines()[0]
@@ -68,6 +80,25 @@ def _resumed_run(args) -> tuple[str, str, dict, Path]:
 
 
 def cmd_run(args) -> int:
+    """``mpsfsi run``: run a case (or resume one) and write its summary, probes and plot.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line: ``case``, ``preset``, ``out``, ``set``,
+        ``no_progress``, ``checkpoint_every`` (s) and ``resume``.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 130 when interrupted by Ctrl-C.
+
+    Raises
+    ------
+    ValueError
+        For a negative ``--checkpoint-every``, an unknown case, preset or parameter, a
+        bad ``--set``, an unwritable ``--out`` or a ``--resume`` that cannot be resumed.
+    """
     from mpsfsi.io.summary import write_probes, write_summary
     from mpsfsi.runner import simulate
 
@@ -127,6 +158,25 @@ def _parse_varies(items: list[str]) -> dict:
 
 
 def cmd_study(args) -> int:
+    """``mpsfsi study``: run a case over a ladder of parameters; write the table and plots.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line: ``case``, ``preset``, ``vary``, ``set``, ``metric``,
+        ``reference``, ``resolution``, ``workers``, ``scheduler`` and ``out``.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+
+    Raises
+    ------
+    ValueError
+        For an unknown case, preset or parameter, a bad ``--vary`` or ``--set``, or a
+        ``--reference`` that is neither a number nor ``finest`` or comes without ``--metric``.
+    """
     from mpsfsi.studies import ladder, run_study, write_study
 
     module = load_case(args.case)
@@ -161,6 +211,19 @@ def cmd_study(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``mpsfsi`` command: parse ``argv`` and run its subcommand (``run`` by default).
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The arguments; None for ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit code: that of the subcommand, 2 on a ``ValueError`` (bad input) and
+        3 when the run diverged.
+    """
     parser = argparse.ArgumentParser(prog="mpsfsi", description=__doc__)
     sub = parser.add_subparsers(dest="command")
     sub.add_parser("list", help="cases and their presets").set_defaults(func=cmd_list)

@@ -18,12 +18,14 @@ from mpsfsi.scene import Scene
 class Model:
     """The built sub-models of a scene.
 
-    Attributes
+    Parameters
     ----------
     scene : Scene
+        The scene the models are built from.
     structures : dict of str to ElasticStructure
         One finite element model per elastic body, by name.
     fluid : MPSSolver or None
+        The MPS fluid solver, or None without a fluid.
     interfaces : dict of str to Interface
         Per wetted body beside the fluid.
     moving_slices : dict of str to slice
@@ -75,7 +77,19 @@ class Model:
 
 
 def build(scene: Scene) -> Model:
-    """Build the models of ``scene``."""
+    """Build the models of ``scene``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene to build.
+
+    Returns
+    -------
+    Model
+        Its finite element models (one per body), the fluid solver and interfaces
+        where the scene has a fluid.
+    """
     model = Model(scene)
     if scene.bodies:
         from mpsfsi.structure.body import ElasticStructure  # only when a body exists

@@ -15,6 +15,11 @@ def compare(path: str | Path, title: str, panels: list[dict]) -> Path:
     panels : list of dict
         Each with ``x``, ``xlabel``, ``ylabel``, ``curves`` (list of
         ``(label, x, y, style)``) and optional ``hlines`` (list of ``(label, y)``).
+
+    Returns
+    -------
+    pathlib.Path
+        The PNG file written.
     """
     import matplotlib
 
@@ -55,6 +60,11 @@ def snapshot(run_dir: str | Path, t: float, path: str | Path, z: float | None = 
         The region shown (default: everything).
     title : str, optional
         Shown before the frame's time (default: the folder's name).
+
+    Returns
+    -------
+    pathlib.Path
+        The PNG file written.
     """
     import matplotlib
 

@@ -25,12 +25,14 @@ from mpsfsi.scene import (FrontProbe, HeightProbe, InterfaceProbe, LeakProbe, Po
 class Result:
     """What a run produced, as arrays.
 
-    Attributes
+    Parameters
     ----------
     scene : Scene
+        The scene that was run.
     model : Model
         The sub-models in their final state.
     t : ndarray, shape (n_samples,), s
+        The sample times.
     probes : dict of str to ndarray, shape (n_samples,)
         ``NAME_ux/uy/uz`` (m) of point probes, ``NAME_p`` (Pa) of pressure probes,
         ``NAME_x`` (m) of front probes, ``NAME_h`` (m) of height probes, and
@@ -39,6 +41,7 @@ class Result:
         ``BODY_kinetic``, ``BODY_strain``, ``BODY_gravity``, ``BODY_total`` ...,
         ``fluid_kinetic``, ``fluid_potential`` and ``system_total`` (Eqs 29-32), J.
     wall_time : float, s
+        Wall-clock time of the run (with the time before a resume).
     steps : int
         Fluid steps when there is a fluid, else structure steps.
     timings : dict
@@ -56,6 +59,7 @@ class Result:
 
     @property
     def sizes(self) -> dict:
+        """The model's sizes (see :attr:`Model.sizes <mpsfsi.model.Model.sizes>`) and ``steps``."""
         return {**self.model.sizes, "steps": self.steps}
 
 
@@ -239,7 +243,7 @@ class _Coupled:
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C stopped a run at the end of a step, after a checkpoint was written.
 
-    Attributes
+    Parameters
     ----------
     checkpoint : Path
         The checkpoint to resume from (``simulate(..., resume=checkpoint)``).
@@ -275,6 +279,7 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
     Parameters
     ----------
     scene : Scene
+        The scene to build and run.
     progress : bool
         Show a tqdm bar over physical time.
     out : path-like, optional
@@ -294,6 +299,11 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
     meta : dict, optional
         Stored in the checkpoints' header (``mpsfsi run`` stores the case, preset and
         parameters, to rebuild the scene on resume).
+
+    Returns
+    -------
+    Result
+        The samples, energies, final models and timings of the run.
 
     Raises
     ------

@@ -128,7 +128,13 @@ class BoxMesh:
 
 @dataclass(frozen=True)
 class MeshFile:
-    """A Gmsh ``.msh`` file with hexahedra and named physical surfaces."""
+    """A Gmsh ``.msh`` file with hexahedra and named physical surfaces.
+
+    Parameters
+    ----------
+    path : str
+        Path of the ``.msh`` file; it must exist.
+    """
 
     path: str
 
@@ -156,6 +162,8 @@ class ElasticBody:
         ``'lateral-faces'``: each named face may move only along its own normal
         (w = 0 and zero tangential displacement; close to Mindlin theory);
         ``'bottom-edges'``: w = 0 on the named face's lowest edge only (softer).
+    support_model : {'lateral-faces', 'bottom-edges'}
+        How ``simply_supported`` facets are supported (see above).
     symmetry : tuple of str
         Facet groups with zero normal displacement.
     pressure : tuple of (str, float)
@@ -236,7 +244,17 @@ class ElasticBody:
 
 @dataclass(frozen=True)
 class PointProbe:
-    """Displacement of a body at a point: columns ``NAME_ux, NAME_uy, NAME_uz`` (m)."""
+    """Displacement of a body at a point: columns ``NAME_ux, NAME_uy, NAME_uz`` (m).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's columns.
+    body : str
+        Name of the elastic body.
+    point : (x, y, z), m
+        Where the displacement is interpolated.
+    """
 
     name: str
     body: str
@@ -248,7 +266,13 @@ class PointProbe:
 
 @dataclass(frozen=True)
 class FluidBlock:
-    """A box of water at rest, ``lo`` to ``hi`` (m; 2 or 3 coordinates as the fluid's dim)."""
+    """A box of water at rest, ``lo`` to ``hi`` (m; 2 or 3 coordinates as the fluid's dim).
+
+    Parameters
+    ----------
+    lo, hi : tuple of float, m
+        Lowest and highest corners of the box.
+    """
 
     lo: tuple[float, ...]
     hi: tuple[float, ...]
@@ -260,6 +284,13 @@ class Tank:
 
     Where an elastic body with wetted facets stands in the tank's walls, the body's
     interface particles replace the rigid wall there.
+
+    Parameters
+    ----------
+    lo, hi : tuple of float, m
+        Lowest and highest corners of the inner box (the space the fluid may fill).
+    open_top : bool
+        No lid: the side walls end at ``hi[1]``.
     """
 
     lo: tuple[float, ...]
@@ -274,6 +305,11 @@ class Wall:
     Filled with particles on the fluid's lattice: the outermost layer are wall
     particles, the ones inside ghosts. It must be at least l0 thick along every
     axis; 3 l0 gives the wall and two ghost layers of Fig 2.
+
+    Parameters
+    ----------
+    lo, hi : tuple of float, m
+        Lowest and highest corners of the obstacle.
     """
 
     lo: tuple[float, ...]
@@ -326,12 +362,21 @@ class Fluid:
 
     @property
     def dim(self) -> int:
+        """Space dimension of the fluid, 2 or 3 (that of ``params``)."""
         return self.params.dim
 
 
 @dataclass(frozen=True)
 class PressureProbe:
-    """Fluid pressure at a point: column ``NAME_p`` (Pa)."""
+    """Fluid pressure at a point: column ``NAME_p`` (Pa).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's column.
+    point : tuple of float, m
+        Where the pressure is averaged (the fluid's dim coordinates).
+    """
 
     name: str
     point: tuple[float, ...]
@@ -339,7 +384,15 @@ class PressureProbe:
 
 @dataclass(frozen=True)
 class FrontProbe:
-    """Surge front, the furthest fluid along the floor at ``y_floor``: column ``NAME_x`` (m)."""
+    """Surge front, the furthest fluid along the floor at ``y_floor``: column ``NAME_x`` (m).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's column.
+    y_floor : float, m
+        Height of the floor.
+    """
 
     name: str
     y_floor: float = 0.0
@@ -347,7 +400,17 @@ class FrontProbe:
 
 @dataclass(frozen=True)
 class HeightProbe:
-    """Water height above ``y_floor`` at a gauge (x in 2D, (x, z) in 3D): column ``NAME_h`` (m)."""
+    """Water height above ``y_floor`` at a gauge (x in 2D, (x, z) in 3D): column ``NAME_h`` (m).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's column.
+    gauge : tuple of float, m
+        The gauge's x in 2D, its (x, z) in 3D.
+    y_floor : float, m
+        Height of the floor.
+    """
 
     name: str
     gauge: tuple[float, ...]
@@ -362,6 +425,13 @@ class LeakProbe:
     interface particles, right behind it (within 2 l0 of one of them) and more
     than 2 l0 above its lowest wall-layer particle, where no water can be unless
     it passed through the body (water flowing under a gate's free end stays below).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's column.
+    body : str
+        Name of a wetted elastic body.
     """
 
     name: str
@@ -451,6 +521,19 @@ class InterfaceProbe:
     particle nearest to ``point``; ``NAME_coincidence``: the largest distance (m)
     between a wall-layer particle's displacement and the finite element
     displacement at its host facet point (zero for the shape transfer).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's columns.
+    body : str
+        Name of the elastic body.
+    l0 : float, m
+        Particle spacing of the interface particles.
+    point : (x, y, z), m
+        The wall-layer particle nearest to it is reported.
+    transfer : {'shape', 'kernel'}
+        Interface transfer (see :mod:`mpsfsi.coupling.interface`).
     """
 
     name: str
@@ -469,7 +552,19 @@ class InterfaceProbe:
 class SectionProbe:
     """A body's cross-section, the plane ``x[axis] = value`` (m): columns ``NAME_u``, the
     largest displacement magnitude at the vertices of the elements the plane cuts (m),
-    and ``NAME_von_mises``, the largest element von Mises stress among them (Pa)."""
+    and ``NAME_von_mises``, the largest element von Mises stress among them (Pa).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the probe's columns.
+    body : str
+        Name of the elastic body.
+    value : float, m
+        Position of the plane along ``axis``.
+    axis : {0, 1, 2}
+        The axis normal to the plane.
+    """
 
     name: str
     body: str
@@ -589,7 +684,23 @@ class Scene:
                 _fail(f"fluid.walls[{i}]", (w.lo, w.hi), f"overlaps body {body.name!r} ({box[0]} to {box[1]})")
 
     def body(self, name: str) -> ElasticBody:
-        """The body called ``name``."""
+        """The body called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The body's name.
+
+        Returns
+        -------
+        ElasticBody
+            The body.
+
+        Raises
+        ------
+        ValueError
+            When no body has that name (the nearest is suggested).
+        """
         for b in self.bodies:
             if b.name == name:
                 return b
@@ -668,7 +779,25 @@ def _from_dict(cls, data: dict, where: str):
 
 
 def scene_from_dict(data: dict) -> Scene:
-    """Build a :class:`Scene` from nested dictionaries (the TOML layout)."""
+    """Build a :class:`Scene` from nested dictionaries (the TOML layout).
+
+    Parameters
+    ----------
+    data : dict
+        The scene's fields; bodies, fluid, probes and coupling as nested tables (a
+        body's ``pressure`` may be a table of facet name to Pa).
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    ValueError
+        On an unknown key (the nearest known key is suggested), a missing field, a
+        wrong type or an invalid value.
+    """
     data = dict(data)
     if "bodies" in data:
         bodies = []
@@ -683,6 +812,16 @@ def scene_from_dict(data: dict) -> Scene:
 
 def load_scene(path: str | Path) -> Scene:
     """Read a scene from a TOML file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+
+    Returns
+    -------
+    Scene
+        The validated scene (see :func:`scene_from_dict`).
 
     Raises
     ------

@@ -11,6 +11,18 @@ def angular_frequency(t: np.ndarray, y: np.ndarray) -> float:
     pi times the number of half periods between the first and the last crossing
     divided by the time between them.
 
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times, s.
+    y : numpy.ndarray
+        Signal samples at ``t``; its mean is removed before finding the crossings.
+
+    Returns
+    -------
+    float
+        The mean angular frequency, rad/s.
+
     Raises
     ------
     ValueError
@@ -25,7 +37,20 @@ def angular_frequency(t: np.ndarray, y: np.ndarray) -> float:
 
 
 def relative_drift(e: np.ndarray, scale: float | None = None) -> float:
-    """max |e - e[0]| / scale (default |e[0]|)."""
+    """max |e - e[0]| / scale (default |e[0]|).
+
+    Parameters
+    ----------
+    e : numpy.ndarray
+        The time series (e.g. an energy, J).
+    scale : float or None, optional
+        The normalising scale, in the unit of ``e``; None for ``|e[0]|``.
+
+    Returns
+    -------
+    float
+        The largest deviation from ``e[0]`` relative to ``scale``.
+    """
     e = np.asarray(e, dtype=float)
     scale = abs(e[0]) if scale is None else scale
     return float(np.max(np.abs(e - e[0])) / scale)

@@ -16,6 +16,12 @@ def observed_order(h, f) -> float:
         Resolutions (e.g. element size), any order; need not halve exactly.
     f : sequence of float
         The metric at each resolution.
+
+    Returns
+    -------
+    float
+        The observed order p, or NaN where the three values are not monotone or no
+        order in [0.001, 20] fits.
     """
     h, f = np.asarray(h, float), np.asarray(f, float)
     i = np.argsort(h)[:3]
@@ -36,7 +42,22 @@ def observed_order(h, f) -> float:
 
 
 def richardson(h, f, order: float) -> float:
-    """Richardson extrapolation f0 = f1 + (f1 - f2) / ((h2/h1)^p - 1) from the two finest values."""
+    """Richardson extrapolation f0 = f1 + (f1 - f2) / ((h2/h1)^p - 1) from the two finest values.
+
+    Parameters
+    ----------
+    h : sequence of float
+        Resolutions, any order.
+    f : sequence of float
+        The metric at each resolution.
+    order : float
+        The order p of convergence (e.g. from :func:`observed_order`).
+
+    Returns
+    -------
+    float
+        The extrapolated value f0.
+    """
     h, f = np.asarray(h, float), np.asarray(f, float)
     i = np.argsort(h)[:2]
     (h1, h2), (f1, f2) = h[i], f[i]
@@ -82,7 +103,23 @@ def convergence(case: str, param: str, values, metric: str, preset: str | None =
 
 
 def format_table(study: dict, param: str, metric: str) -> str:
-    """The study as a plain-text table."""
+    """The study as a plain-text table.
+
+    Parameters
+    ----------
+    study : dict
+        As returned by :func:`convergence`.
+    param : str
+        The resolution parameter of the study.
+    metric : str
+        The metric studied.
+
+    Returns
+    -------
+    str
+        One line per run (param value, DOFs, metric, rel_error in %, wall time in s)
+        and a last line with the observed order and the Richardson value.
+    """
     lines = [f"{param:>10s} {'DOFs':>8s} {metric:>14s} {'rel_error %':>12s} {'wall s':>8s}"]
     for r in study["rows"]:
         err = f"{100 * r['rel_error']:+12.3f}" if r["rel_error"] is not None else f"{'-':>12s}"
@@ -94,7 +131,19 @@ def format_table(study: dict, param: str, metric: str) -> str:
 # --- parameter studies over any scene parameters -------------------------------
 
 def ladder(varies: dict) -> list[dict]:
-    """Every combination of the varied parameters (cartesian product), in order."""
+    """Every combination of the varied parameters (cartesian product), in order.
+
+    Parameters
+    ----------
+    varies : dict of str to list
+        Parameter name -> values.
+
+    Returns
+    -------
+    list of dict
+        One dict of parameter name -> value per combination, the last parameter
+        varying fastest.
+    """
     import itertools
 
     keys = list(varies)
@@ -108,7 +157,23 @@ def _init_worker(threads: int) -> None:
 
 
 def run_one(case: str, preset: str | None, overrides: dict) -> dict:
-    """Run one study point; returns its row: parameters, wall time, peak memory, sizes, metrics."""
+    """Run one study point; returns its row: parameters, wall time, peak memory, sizes, metrics.
+
+    Parameters
+    ----------
+    case : str
+        The case name.
+    preset : str or None
+        The preset name; None for the case's first.
+    overrides : dict
+        Parameter overrides of this point.
+
+    Returns
+    -------
+    dict
+        ``overrides``, ``wall_time`` (s), ``peak_memory_mb`` (MB), ``size_*`` (the
+        model sizes) and, per metric, its value and ``NAME_rel_error``.
+    """
     import resource
 
     _, params, result, metrics = run_case(case, preset, overrides, progress=False)
@@ -143,6 +208,11 @@ def run_study(case: str, varies: dict, preset: str | None = None, fixed: dict | 
     -------
     list of dict
         One row per run, in ladder order (see :func:`run_one`).
+
+    Raises
+    ------
+    ValueError
+        With ``scheduler`` but Dask not installed.
     """
     points = [{**(fixed or {}), **p} for p in ladder(varies)]
     if scheduler is not None:
@@ -167,7 +237,20 @@ def run_study(case: str, varies: dict, preset: str | None = None, fixed: dict | 
 
 
 def pareto(cost, error) -> np.ndarray:
-    """Mask of the runs no other run beats in both cost and |error|."""
+    """Mask of the runs no other run beats in both cost and |error|.
+
+    Parameters
+    ----------
+    cost : sequence of float
+        The cost of each run (e.g. wall time, s).
+    error : sequence of float
+        The error of each run; its absolute value is compared.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        True for the Pareto-optimal runs.
+    """
     cost, error = np.asarray(cost, float), np.abs(np.asarray(error, float))
     keep = np.ones(len(cost), dtype=bool)
     for i in range(len(cost)):
@@ -206,6 +289,11 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     dict
         ``pareto`` (row indices), ``reference`` (the value used, if any) and, with
         ``resolution``, ``order`` and ``extrapolated``.
+
+    Raises
+    ------
+    ValueError
+        For a ``reference`` that gives a non-finite or zero value.
     """
     import csv
     from pathlib import Path

@@ -45,7 +45,20 @@ LAYERS = 3  # one wall layer + two ghost layers (Fig 2)
 
 
 def kernel_weight(r: np.ndarray, re: float) -> np.ndarray:
-    """MPS kernel (Eq 3): re / (0.85 r + 0.15 re) - 1 for r < re, else 0."""
+    """MPS kernel (Eq 3): re / (0.85 r + 0.15 re) - 1 for r < re, else 0.
+
+    Parameters
+    ----------
+    r : ndarray, m
+        Distances.
+    re : float, m
+        Kernel radius.
+
+    Returns
+    -------
+    ndarray
+        Kernel weight of each distance (dimensionless), same shape as ``r``.
+    """
     return np.where(r < re, re / (0.85 * r + 0.15 * re) - 1.0, 0.0)
 
 
@@ -179,28 +192,60 @@ class Interface:
 
     # --- positions ------------------------------------------------------------
     def positions(self, u: np.ndarray | None = None) -> np.ndarray:
-        """Particle positions x(X) - d n(X) for the structure's displacement ``u``
-        (default: its current one), shape (n, 3), m.
+        """Particle positions x(X) - d n(X) for the structure's displacement ``u``.
 
         x(X) = X + u(X) is the deformed facet point; n(X) is the unit vector along
         the deformed fibre from X - f to X, where f is the host element's depth
         along the undeformed normal (n = the undeformed normal when u = 0).
+
+        Parameters
+        ----------
+        u : ndarray, shape (N,), m, optional
+            Displacement dofs of the structure (default: its current ``u``).
+
+        Returns
+        -------
+        ndarray, shape (n, 3), m
+            Position of every interface particle.
         """
         u = self.structure.u if u is None else u
         return self.X + self._to_particles(u) - self.depth[:, None] * self.normals(u)
 
     def normals(self, u: np.ndarray | None = None) -> np.ndarray:
-        """Current fibre direction n(X) of every particle, shape (n, 3) (unit vectors)."""
+        """Current fibre direction n(X) of every particle.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N,), m, optional
+            Displacement dofs of the structure (default: its current ``u``).
+
+        Returns
+        -------
+        ndarray, shape (n, 3)
+            Unit vector n(X) of every interface particle.
+        """
         u = self.structure.u if u is None else u
         fibre = self.fibre + (self.P @ u - self.P_fibre @ u).reshape(3, -1).T
         return fibre / np.linalg.norm(fibre, axis=1, keepdims=True)
 
     def displacement(self) -> np.ndarray:
-        """Particle displacement, shape (n, 3), m."""
+        """Particle displacement, from the structure's current displacement.
+
+        Returns
+        -------
+        ndarray, shape (n, 3), m
+            Displacement of every interface particle.
+        """
         return self._to_particles(self.structure.u)
 
     def velocity(self) -> np.ndarray:
-        """Particle velocity, shape (n, 3), m/s."""
+        """Particle velocity, from the structure's current velocity.
+
+        Returns
+        -------
+        ndarray, shape (n, 3), m/s
+            Velocity of every interface particle.
+        """
         return self._to_particles(self.structure.v)
 
     def _to_particles(self, field: np.ndarray) -> np.ndarray:
@@ -210,11 +255,21 @@ class Interface:
         return (self.P @ field).reshape(3, -1).T
 
     def leaked(self, x_fluid: np.ndarray) -> int:
-        """How many of the fluid particles ``x_fluid`` (shape (m, D), m) got through the body.
+        """How many of the fluid particles ``x_fluid`` got through the body.
 
         A particle counts when its nearest far-layer (second ghost) interface particle
         is within 2 l0 and the particle is behind it along the current fibre, more than
         2 l0 above the lowest wall-layer particle (see :class:`~mpsfsi.scene.LeakProbe`).
+
+        Parameters
+        ----------
+        x_fluid : ndarray, shape (m, D), m
+            Positions of the fluid particles.
+
+        Returns
+        -------
+        int
+            Number of fluid particles behind the body.
         """
         d = self.dim
         x = self.positions()[:, :d]
@@ -234,6 +289,11 @@ class Interface:
         ----------
         p_wall : ndarray, shape (n_wall,), Pa
             Pressure of each wall-layer particle, at its host facet point.
+
+        Returns
+        -------
+        ndarray, shape (N,), N
+            Nodal load vector of the structure (one entry per dof).
         """
         if self.transfer == "kernel":
             p_nodes = self.K26 @ p_wall  # Eq 26, with the shape-function fallback folded in
@@ -244,11 +304,35 @@ class Interface:
         return self.P.T @ F.T.ravel()
 
     def total_force(self, p_wall: np.ndarray) -> np.ndarray:
-        """Force the particle pressures exert on the face: -sum p_i A n, N (shape (3,))."""
+        """Force the particle pressures exert on the face: -sum p_i A n.
+
+        Parameters
+        ----------
+        p_wall : ndarray, shape (n_wall,), Pa
+            Pressure of each wall-layer particle.
+
+        Returns
+        -------
+        ndarray, shape (3,), N
+            Total force on the face.
+        """
         return -np.sum(p_wall) * self.area * self.normal
 
     def total_moment(self, p_wall: np.ndarray, about=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """Moment of the particle pressures about ``about`` (at the host points), N m."""
+        """Moment of the particle pressures about ``about`` (at the host points).
+
+        Parameters
+        ----------
+        p_wall : ndarray, shape (n_wall,), Pa
+            Pressure of each wall-layer particle.
+        about : array_like, shape (3,), m
+            Point the moment is taken about (default: the origin).
+
+        Returns
+        -------
+        ndarray, shape (3,), N m
+            Total moment of the particle pressures.
+        """
         r = self.X[self.wall] - np.asarray(about)
         return np.cross(r, -np.outer(p_wall * self.area, self.normal)).sum(axis=0)
 
@@ -291,6 +375,21 @@ def probes_in(basis, x: np.ndarray, cells: np.ndarray) -> sp.csr_matrix:
     """``basis.probes(x)`` with the element of each point given (no global search).
 
     Rows are grouped by component (3 n rows for a vector basis), as in scikit-fem.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Finite element basis to interpolate with.
+    x : ndarray, shape (3, n), m
+        Points to interpolate at.
+    cells : ndarray, shape (n,), int
+        Element holding each point.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (comp n, basis.N)
+        Interpolation operator: the field's values at ``x`` are this matrix times
+        its dof vector (``comp`` = number of components of the basis).
     """
     pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
     phis = np.array([basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]

@@ -8,8 +8,8 @@ surface (Eqs 10-11), solved by AMG-preconditioned CG, and a pressure-gradient
 corrector (Eq 4); the time step follows the CFL condition (Eq 20). Kernels are in
 the ``*_kernels`` modules (Numba); everything else is plain Python.
 
-Example
--------
+Examples
+--------
 A 2D water column collapsing in a tank, and its surge front after 0.1 s::
 
     from mpsfsi.fluid import (MPSParams, MPSSolver, Particles, box_tank, fluid_block,

@@ -17,7 +17,13 @@ BAD_POSITION = 1
 
 
 def thread_count() -> int:
-    """Number of threads the parallel kernels run on."""
+    """Number of threads the parallel kernels run on.
+
+    Returns
+    -------
+    int
+        Numba's current number of threads.
+    """
     return numba.get_num_threads()
 
 

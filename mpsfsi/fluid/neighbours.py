@@ -64,7 +64,18 @@ class NeighbourList:
         self._x_ref = None
 
     def build(self, x: np.ndarray) -> None:
-        """Rebuild the lists for positions ``x`` (shape (n, D), m), growing their capacity as needed."""
+        """Rebuild the lists for positions ``x``, growing their capacity as needed.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, D), m
+            Particle positions.
+
+        Raises
+        ------
+        ValueError
+            When a position is NaN or infinite.
+        """
         n = len(x)
         cell_of = np.empty(n, np.int64)
         cell_start = np.empty(int(self.dims.prod()) + 1, np.int64)
@@ -86,21 +97,59 @@ class NeighbourList:
         self.builds += 1
 
     def is_valid(self, x: np.ndarray) -> bool:
-        """Whether the lists still hold every pair of ``x`` closer than ``radius``."""
+        """Whether the lists still hold every pair of ``x`` closer than ``radius``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, D), m
+            Particle positions.
+
+        Returns
+        -------
+        bool
+            False when the lists were never built, ``x`` has another shape, or a
+            particle moved more than ``skin / 2`` since the last build.
+        """
         if self._x_ref is None or self._x_ref.shape != x.shape:
             return False
         moved = np.sqrt(np.max(np.sum((x - self._x_ref) ** 2, axis=1), initial=0.0))
         return 2 * moved <= self.skin
 
     def update(self, x: np.ndarray) -> bool:
-        """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt."""
+        """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, D), m
+            Particle positions.
+
+        Returns
+        -------
+        bool
+            True when the lists were rebuilt.
+        """
         if self.is_valid(x):
             return False
         self.build(x)
         return True
 
     def restrict(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        """Lists of the pairs of ``x`` closer than ``radius`` (<= self.radius): (nbr, cnt)."""
+        """Lists of the pairs of ``x`` closer than ``radius`` (<= self.radius): (nbr, cnt).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, D), m
+            Particle positions.
+        radius : float, m
+            Interaction radius, at most ``self.radius``.
+
+        Returns
+        -------
+        nbr : ndarray, shape (n, capacity), int32
+            ``nbr[i, :cnt[i]]`` are the neighbours of particle i within ``radius``.
+        cnt : ndarray, shape (n,), int32
+            Number of neighbours of each particle.
+        """
         n = len(x)
         cnt = np.empty(n, np.int32)
         cap = max(8, int(self.nbr.shape[1] * (radius / (self.radius + self.skin)) ** x.shape[1] * 1.5))

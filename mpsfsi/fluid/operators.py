@@ -15,7 +15,20 @@ from . import operator_kernels as ok
 
 
 def weight(r, re: float) -> np.ndarray:
-    """Kernel function W(r) of Eq 3 for an array of distances ``r`` (m); radius ``re`` (m)."""
+    """Kernel function W(r) of Eq 3 for an array of distances ``r`` (m); radius ``re`` (m).
+
+    Parameters
+    ----------
+    r : array_like, m
+        Distances.
+    re : float, m
+        Kernel radius.
+
+    Returns
+    -------
+    ndarray
+        W(r) (dimensionless), same shape as ``r``.
+    """
     r = np.ascontiguousarray(r, dtype=np.float64)
     out = np.empty_like(r)
     ok.weights(r.ravel(), float(re), out.ravel())
@@ -26,9 +39,10 @@ def weight(r, re: float) -> np.ndarray:
 class LatticeConstants:
     """Kernel sums over a full lattice for one radius.
 
-    Attributes
+    Parameters
     ----------
     re : float, m
+        Kernel radius.
     n0 : float
         Initial particle number density, Eq 9 (dimensionless).
     lam : float, m2
@@ -47,7 +61,22 @@ class LatticeConstants:
 
 
 def lattice_constants(dim: int, re: float, l0: float) -> LatticeConstants:
-    """n0, lambda and |F|0 for radius ``re`` (m) on a D-dimensional lattice of spacing ``l0`` (m)."""
+    """n0, lambda and |F|0 for radius ``re`` (m) on a D-dimensional lattice of spacing ``l0`` (m).
+
+    Parameters
+    ----------
+    dim : int
+        Dimension D of the lattice (2 or 3); y is vertical.
+    re : float, m
+        Kernel radius.
+    l0 : float, m
+        Lattice spacing.
+
+    Returns
+    -------
+    LatticeConstants
+        n0 (Eq 9), lambda (Eq 7), |F|0 (Eq 11) and the neighbour count for ``re``.
+    """
     k = math.ceil(re / l0) + 1
     grid = np.stack(np.meshgrid(*[np.arange(-k, k + 1)] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
     offsets = l0 * grid[np.any(grid != 0, axis=1)].astype(np.float64)

@@ -77,15 +77,48 @@ class Particles:
         return self.x.shape[1]
 
     def indices(self, *kinds: int) -> np.ndarray:
-        """Indices of the particles of the given kinds, ascending."""
+        """Indices of the particles of the given kinds, ascending.
+
+        Parameters
+        ----------
+        *kinds : int
+            Particle kinds (FLUID, WALL, GHOST, MOVING, MOVING_GHOST).
+
+        Returns
+        -------
+        ndarray, shape (m,), int
+            Indices of the particles of those kinds.
+        """
         return np.flatnonzero(np.isin(self.kind, kinds))
 
     def count(self, *kinds: int) -> int:
-        """Number of particles of the given kinds."""
+        """Number of particles of the given kinds.
+
+        Parameters
+        ----------
+        *kinds : int
+            Particle kinds (FLUID, WALL, GHOST, MOVING, MOVING_GHOST).
+
+        Returns
+        -------
+        int
+            Number of particles of those kinds.
+        """
         return int(np.isin(self.kind, kinds).sum())
 
     def subset(self, *kinds: int) -> Particles:
-        """A copy holding only the particles of the given kinds, in their order."""
+        """A copy holding only the particles of the given kinds, in their order.
+
+        Parameters
+        ----------
+        *kinds : int
+            Particle kinds (FLUID, WALL, GHOST, MOVING, MOVING_GHOST).
+
+        Returns
+        -------
+        Particles
+            Copies of the positions, kinds, velocities and pressures of those particles.
+        """
         idx = self.indices(*kinds)
         return Particles(self.x[idx], self.kind[idx], self.v[idx], self.p[idx])
 

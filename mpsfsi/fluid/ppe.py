@@ -77,6 +77,22 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
 
     Parameters as in :func:`assemble`, plus the predicted velocities ``u`` (shape (n, D),
     m/s), the fluid flags ``fluid`` (shape (n,), bool) and ``rho_dt`` = rho / dt (kg/m3/s).
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, row_of, surface, re, coef
+        See :func:`assemble`.
+    u : ndarray, shape (n, D), m/s
+        Predicted velocities u* (prescribed ones for walls).
+    fluid : ndarray, shape (n,), bool
+        Fluid flags.
+    rho_dt : float, kg/m3/s
+        rho / dt.
+
+    Returns
+    -------
+    ndarray, shape (m,), Pa/m2
+        The ghost mirrors' part of the PPE right-hand side, one entry per row.
     """
     out = np.empty(len(rows))
     pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out)
@@ -87,10 +103,12 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
 class PPEResult:
     """Outcome of a pressure solve.
 
-    Attributes
+    Parameters
     ----------
     p : ndarray, shape (m,), Pa
+        Pressure of each row.
     iterations : int
+        Krylov iterations taken.
     residual : float
         Final relative residual |b - A p| / |b| (0 when b = 0).
     converged : bool
@@ -227,5 +245,31 @@ class PPESolver:
 
 def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-8,
           maxiter: int = 1000, x0: np.ndarray | None = None) -> PPEResult:
-    """Solve one system A p = b (a fresh :class:`PPESolver`; see :meth:`PPESolver.solve`)."""
+    """Solve one system A p = b (a fresh :class:`PPESolver`; see :meth:`PPESolver.solve`).
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m)
+        Symmetric positive definite (from :func:`assemble`).
+    b : ndarray, shape (m,)
+        Right-hand side.
+    method : {'amg', 'jacobi', 'bicgstab'}
+        Krylov method and preconditioner (see the module docstring).
+    tol : float
+        Relative residual to reach.
+    maxiter : int
+        Most Krylov iterations.
+    x0 : ndarray, shape (m,), optional
+        Initial guess.
+
+    Returns
+    -------
+    PPEResult
+        Pressure, iterations, residual and convergence of the solve.
+
+    Raises
+    ------
+    ValueError
+        When ``method`` is not one of the solvers.
+    """
     return PPESolver(method, tol, maxiter).solve(A, b, x0)

@@ -42,6 +42,22 @@ def surge_front(particles: Particles, l0: float, y_floor: float = 0.0, min_neigh
     particle). A particle stands for a cell of size l0, so the front of the water
     lies half a spacing ahead of the last particle (at t = 0 it is the block's
     face). NaN if no particle counts.
+
+    Parameters
+    ----------
+    particles : Particles
+        The particles (fluid ones only are used).
+    l0 : float, m
+        Particle spacing.
+    y_floor : float, m
+        Height of the floor.
+    min_neighbours : int
+        Fewest other fluid particles within 1.5 l0 for a particle to count.
+
+    Returns
+    -------
+    x : float, m
+        Position of the surge front, NaN if no particle counts.
     """
     f = particles.indices(FLUID)
     x = particles.x[f]
@@ -66,6 +82,16 @@ def water_height(particles: Particles, gauge, l0: float, y_floor: float = 0.0) -
         The gauge's x in 2D; its x and z in 3D.
     l0 : float, m
     y_floor : float, m
+
+    Returns
+    -------
+    h : float, m
+        Height of the water surface above ``y_floor``, 0 if the gauge is dry.
+
+    Raises
+    ------
+    ValueError
+        When ``gauge`` is not x in 2D or (x, z) in 3D.
     """
     f = particles.indices(FLUID)
     x = particles.x[f]

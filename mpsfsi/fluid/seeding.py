@@ -67,6 +67,11 @@ def fluid_block(lo, hi, l0: float, tank=None) -> Particles:
     tank : (lo, hi) or None
         Inner box of the tank the block goes in; the block must lie inside it.
 
+    Returns
+    -------
+    Particles
+        FLUID particles at rest on the lattice of spacing ``l0`` filling the block.
+
     Raises
     ------
     ValueError

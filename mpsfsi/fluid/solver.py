@@ -176,11 +176,23 @@ class MPSSolver:
         return self.params.rho * self.params.l0 ** self.params.dim
 
     def kinetic_energy(self) -> float:
-        """Kinetic energy of the fluid, sum 1/2 m |u|^2 (Eq 31), J (J/m in 2D)."""
+        """Kinetic energy of the fluid, sum 1/2 m |u|^2 (Eq 31), J (J/m in 2D).
+
+        Returns
+        -------
+        float, J (J/m in 2D)
+            Kinetic energy of the fluid particles.
+        """
         return 0.5 * self.particle_mass * float(np.sum(self._v[self._fluid] ** 2))
 
     def potential_energy(self) -> float:
-        """Gravitational potential energy of the fluid, -sum m g.r (Eq 31 with g pointing down), J."""
+        """Gravitational potential energy of the fluid, -sum m g.r (Eq 31 with g pointing down), J.
+
+        Returns
+        -------
+        float, J (J/m in 2D)
+            Potential energy of the fluid particles (zero at the origin).
+        """
         return -self.particle_mass * float(np.sum(self._x[self._fluid] @ self.gravity))
 
     def stable_dt(self) -> float:
@@ -192,6 +204,11 @@ class MPSSolver:
         take a first step far longer than its flow will allow); bounded by half the
         stability limit lambda / (2 D nu) of the explicit viscous term (Eq 6) and by
         ``dt_max``.
+
+        Returns
+        -------
+        float, s
+            The time step.
         """
         P = self.params
         u = max(float(np.sqrt(np.max(np.sum(self._v[self._fluid] ** 2, axis=1)))), self._u_fall)
@@ -368,6 +385,19 @@ class MPSSolver:
         """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).
 
         ``callback(solver, info)`` is called after every step.
+
+        Parameters
+        ----------
+        t_end : float, s
+            Time to reach.
+        callback : callable, optional
+            Called as ``callback(solver, info)`` after every step, with ``info``
+            the dict returned by :meth:`step`.
+
+        Raises
+        ------
+        ValueError, ppe.PPEConvergenceError
+            As :meth:`step`.
         """
         while self.time < t_end * (1 - 1e-12):
             info = self.step(min(self.stable_dt(), t_end - self.time))

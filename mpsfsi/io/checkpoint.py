@@ -30,18 +30,46 @@ _PATTERN = "checkpoint_*.pkl"
 
 
 def checkpoints(folder: str | Path) -> list[Path]:
-    """The checkpoint files in ``folder``, oldest first."""
+    """The checkpoint files in ``folder``, oldest first.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the run.
+
+    Returns
+    -------
+    list of Path
+        Paths of the checkpoint files, oldest first.
+    """
     return sorted(Path(folder).glob(_PATTERN))
 
 
 def latest_checkpoint(folder: str | Path) -> Path | None:
-    """The newest checkpoint in ``folder``, or None when it has none."""
+    """The newest checkpoint in ``folder``, or None when it has none.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the run.
+
+    Returns
+    -------
+    Path or None
+        Path of the newest checkpoint file, None when ``folder`` has none.
+    """
     found = checkpoints(folder)
     return found[-1] if found else None
 
 
 def clear_checkpoints(folder: str | Path) -> None:
-    """Delete the checkpoints of an earlier run in ``folder``."""
+    """Delete the checkpoints of an earlier run in ``folder``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the run.
+    """
     for path in checkpoints(folder):
         path.unlink()
 
@@ -52,6 +80,24 @@ def write_checkpoint(folder: str | Path, header: dict, state: dict, keep: int = 
     The file is written under a temporary name in the same folder, flushed to disk
     and renamed over its final name (``os.replace``), so a crash at any moment leaves
     the earlier checkpoints intact and never a half-written one under a final name.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the run.
+    header : dict
+        Small description of the run and where it stands (readable alone with
+        :func:`read_header`).
+    state : dict
+        Dynamic state of the run (plain data: dicts, floats, NumPy arrays).
+    keep : int
+        Number of checkpoints kept in ``folder``; older ones are deleted (default
+        :data:`KEEP`).
+
+    Returns
+    -------
+    Path
+        Path of the checkpoint written, ``folder/checkpoint_NNNNNN.pkl``.
     """
     folder = Path(folder)
     latest = latest_checkpoint(folder)
@@ -84,13 +130,37 @@ def _fsync_folder(folder: Path) -> None:
 
 
 def read_header(path: str | Path) -> dict:
-    """The header of checkpoint ``path`` (without reading its state)."""
+    """The header of checkpoint ``path`` (without reading its state).
+
+    Parameters
+    ----------
+    path : str or Path
+        Checkpoint file.
+
+    Returns
+    -------
+    dict
+        The header written by :func:`write_checkpoint`.
+    """
     with Path(path).open("rb") as fh:
         return pickle.load(fh)
 
 
 def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
-    """The header and the state of checkpoint ``path``."""
+    """The header and the state of checkpoint ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        Checkpoint file.
+
+    Returns
+    -------
+    header : dict
+        The header written by :func:`write_checkpoint`.
+    state : dict
+        The state written by :func:`write_checkpoint`.
+    """
     with Path(path).open("rb") as fh:
         return pickle.load(fh), pickle.load(fh)
 
@@ -103,7 +173,20 @@ _PPE_FIELDS = ("builds", "_slot", "_uses", "_first_iterations", "_last_iteration
 
 
 def structure_state(s) -> dict:
-    """The dynamic state of an :class:`~mpsfsi.structure.body.ElasticStructure` after ``start(dt)``."""
+    """The dynamic state of an :class:`~mpsfsi.structure.body.ElasticStructure` after ``start(dt)``.
+
+    Parameters
+    ----------
+    s : ElasticStructure
+        The structure.
+
+    Returns
+    -------
+    dict
+        Copies of its displacement, velocity and acceleration, time, step count,
+        load work and damping dissipation (J), last load, solver iteration counts,
+        the displacement its Newton Jacobian was factorised at, and its timings.
+    """
     state = {name: _copy(getattr(s, name)) for name in _STRUCTURE_FIELDS}
     state["timings"] = dict(s.timings)
     return state
@@ -113,6 +196,13 @@ def restore_structure(s, state: dict) -> None:
     """Overwrite the dynamic state of ``s`` (call after ``s.start(dt)``, which resets ``a``).
 
     Timings add up over the sessions of a run.
+
+    Parameters
+    ----------
+    s : ElasticStructure
+        The structure to restore.
+    state : dict
+        State from :func:`structure_state`.
     """
     for name in _STRUCTURE_FIELDS:
         setattr(s, name, _copy(state[name]))
@@ -130,6 +220,13 @@ def fluid_state(f, amg_matrix=None) -> dict:
     amg_matrix : scipy.sparse.csr_matrix, optional
         The PPE matrix the solver's current AMG hierarchy was built from (the
         hierarchy is reused for later steps, so a resumed run needs it).
+
+    Returns
+    -------
+    dict
+        Copies of the particle arrays, time, step counts, the positions the
+        neighbour lists were built at, the PPE's bookkeeping and ``amg_matrix``
+        (None when no hierarchy is held or none is given).
     """
     ppe = f._ppe
     return {
@@ -147,6 +244,19 @@ def restore_fluid(f, state: dict):
     The neighbour lists are rebuilt from the positions they were built at (the
     build is deterministic: a stable sort by cell), and the AMG hierarchy from its
     matrix. Returns that matrix (or None).
+
+    Parameters
+    ----------
+    f : MPSSolver
+        The fluid solver to restore.
+    state : dict
+        State from :func:`fluid_state`.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix or None
+        The PPE matrix the AMG hierarchy was rebuilt from, None when the state
+        holds none.
     """
     from mpsfsi.fluid import ppe
 

@@ -14,12 +14,14 @@ from mpsfsi.io.summary import read_probes
 class RunFolder:
     """What a run wrote, with the arrays of :class:`~mpsfsi.runner.Result`.
 
-    Attributes
+    Parameters
     ----------
     path : Path
+        The run's folder.
     summary : dict
         ``summary.json``: case, preset, parameters, versions, wall time, sizes, metrics.
     t : ndarray, shape (n_samples,), s
+        The sample times (column ``t`` of ``probes.csv``).
     probes, energies : dict of str to ndarray, shape (n_samples,)
         The columns of ``probes.csv``, split as in ``Result``.
     series : dict of str to list of (float, Path)
@@ -35,18 +37,39 @@ class RunFolder:
 
     @property
     def wall_time(self) -> float:
+        """Wall-clock time of the run, s (``summary["wall_time"]``)."""
         return self.summary["wall_time"]
 
     @property
     def sizes(self) -> dict:
+        """The model's sizes and ``steps`` (``summary["sizes"]``)."""
         return self.summary["sizes"]
 
     @property
     def steps(self) -> int:
+        """Number of steps of the run (``summary["sizes"]["steps"]``)."""
         return self.summary["sizes"]["steps"]
 
     def frame(self, name: str, index: int = -1):
-        """Frame ``index`` of series ``name`` (default the last) as a :class:`meshio.Mesh`."""
+        """Frame ``index`` of series ``name`` (default the last) as a :class:`meshio.Mesh`.
+
+        Parameters
+        ----------
+        name : str
+            Series: a body's name or ``particles`` (a key of :attr:`series`).
+        index : int
+            Frame number in the series (default -1, the last).
+
+        Returns
+        -------
+        meshio.Mesh
+            The frame read from its VTU file.
+
+        Raises
+        ------
+        ValueError
+            When the run has no series ``name``.
+        """
         import meshio
 
         if name not in self.series:
@@ -56,6 +79,16 @@ class RunFolder:
 
 def load(run_dir: str | Path) -> RunFolder:
     """Read the run written to ``run_dir`` (by ``mpsfsi run`` or ``mpsfsi.io`` writers).
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        Folder of the run.
+
+    Returns
+    -------
+    RunFolder
+        Its summary, probe and energy series, and PVD series.
 
     Raises
     ------

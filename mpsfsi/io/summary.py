@@ -13,7 +13,13 @@ LIBRARIES = ("mpsfsi", "numpy", "scipy", "numba", "scikit-fem", "pyamg", "meshio
 
 
 def versions() -> dict[str, str | None]:
-    """Installed versions of the library and its numerical dependencies."""
+    """Installed versions of the library and its numerical dependencies.
+
+    Returns
+    -------
+    dict of str to str or None
+        Version of Python and of each of :data:`LIBRARIES` (None when not installed).
+    """
     out = {"python": platform.python_version()}
     for name in LIBRARIES:
         try:
@@ -36,7 +42,28 @@ def _plain(x):
 
 
 def write_summary(out: Path, case: str, preset: str, params: dict, result, metrics: dict) -> Path:
-    """Write ``out/summary.json`` (case, preset, parameters, versions, wall time, sizes, metrics)."""
+    """Write ``out/summary.json`` (case, preset, parameters, versions, wall time, sizes, metrics).
+
+    Parameters
+    ----------
+    out : Path
+        Folder of the run.
+    case : str
+        Name of the case.
+    preset : str
+        Name of the preset the case was run with.
+    params : dict
+        Parameters of the run.
+    result : Result
+        The run's :class:`~mpsfsi.runner.Result` (for its wall time, sizes and timings).
+    metrics : dict of str to Metric
+        Metrics of the run, each written with its ``as_dict()``.
+
+    Returns
+    -------
+    Path
+        Path of the file written.
+    """
     data = {
         "case": case,
         "preset": preset,
@@ -53,7 +80,18 @@ def write_summary(out: Path, case: str, preset: str, params: dict, result, metri
 
 
 def is_energy(key: str) -> bool:
-    """Whether series ``key`` is an energy (``Result.energies``) rather than a probe (``Result.probes``)."""
+    """Whether series ``key`` is an energy (``Result.energies``) rather than a probe (``Result.probes``).
+
+    Parameters
+    ----------
+    key : str
+        Name of a series (a column of ``probes.csv``).
+
+    Returns
+    -------
+    bool
+        True for an energy series.
+    """
     return key.startswith(("fluid_kinetic", "fluid_potential", "system_total")) or key.rsplit("_", 1)[-1] in (
         "kinetic", "strain", "gravity", "work", "dissipated", "total", "imbalance")
 
@@ -63,6 +101,18 @@ def write_probes(out: Path, result) -> Path:
 
     Values are written as Python floats, whose ``repr`` is the shortest text that
     reads back to the same double: :func:`read_probes` returns the arrays exactly.
+
+    Parameters
+    ----------
+    out : Path
+        Folder of the run.
+    result : Result
+        The run's :class:`~mpsfsi.runner.Result` (its ``t``, ``probes`` and ``energies``).
+
+    Returns
+    -------
+    Path
+        Path of the file written.
     """
     cols = {"t": result.t, **result.probes, **result.energies}
     path = Path(out) / "probes.csv"
@@ -74,7 +124,22 @@ def write_probes(out: Path, result) -> Path:
 
 
 def read_probes(path: str | Path) -> tuple[np.ndarray, dict, dict]:
-    """Read a ``probes.csv``: ``t`` (s) and the probe and energy series, split as in ``Result``."""
+    """Read a ``probes.csv``: ``t`` (s) and the probe and energy series, split as in ``Result``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``probes.csv`` file.
+
+    Returns
+    -------
+    t : ndarray, shape (n_samples,), s
+        The sample times.
+    probes : dict of str to ndarray, shape (n_samples,)
+        The probe series.
+    energies : dict of str to ndarray, shape (n_samples,)
+        The energy series (see :func:`is_energy`).
+    """
     with Path(path).open(newline="") as fh:
         header, *rows = list(csv.reader(fh))
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))

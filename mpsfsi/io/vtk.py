@@ -31,7 +31,20 @@ class SeriesWriter:
         self.frames: list[tuple[float, str]] = []
 
     def write(self, t: float, mesh: meshio.Mesh) -> Path:
-        """Write ``mesh`` as the frame at time ``t`` (s) and rewrite the PVD index."""
+        """Write ``mesh`` as the frame at time ``t`` (s) and rewrite the PVD index.
+
+        Parameters
+        ----------
+        t : float, s
+            Time of the frame.
+        mesh : meshio.Mesh
+            The frame.
+
+        Returns
+        -------
+        Path
+            Path of the VTU file written.
+        """
         fname = f"{self.name}_{len(self.frames):06d}.vtu"
         meshio.write(self.folder / fname, mesh, binary=True)
         self.frames.append((float(t), fname))
@@ -48,7 +61,18 @@ class SeriesWriter:
 
 
 def read_pvd(path: str | Path) -> list[tuple[float, Path]]:
-    """The frames a PVD index lists: (time in s, path of the VTU file), in file order."""
+    """The frames a PVD index lists: (time in s, path of the VTU file), in file order.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PVD file.
+
+    Returns
+    -------
+    list of (float, Path)
+        Time (s) and VTU file of each frame.
+    """
     path = Path(path)
     return [(float(d.get("timestep")), path.parent / d.get("file"))
             for d in ElementTree.parse(path).getroot().iter("DataSet")]
@@ -59,6 +83,16 @@ def body_frame(structure) -> meshio.Mesh:
 
     Point data: ``displacement`` and ``velocity`` (m, m/s, 3 components) and
     ``von_mises`` (Pa), on the undeformed mesh (warp by ``displacement`` in ParaView).
+
+    Parameters
+    ----------
+    structure : ElasticStructure
+        The structure.
+
+    Returns
+    -------
+    meshio.Mesh
+        Its undeformed mesh with the point data above.
     """
     nodal = structure.basis.nodal_dofs  # (3, n_vertices)
     data = {"displacement": structure.u[nodal].T.copy(), "velocity": structure.v[nodal].T.copy(),
@@ -73,6 +107,12 @@ def particle_frame(x: np.ndarray, data: dict) -> meshio.Mesh:
     ----------
     x : ndarray, shape (n, 2) or (n, 3), m
     data : dict of str to ndarray, shape (n,) or (n, D)
+
+    Returns
+    -------
+    meshio.Mesh
+        One vertex cell per particle; ``data`` as point data (vectors padded to 3
+        components, integer arrays as float64).
     """
     n, dim = x.shape
     pts = np.zeros((n, 3))

@@ -24,6 +24,11 @@ class ElasticStructure:
     body : ElasticBody
     gravity : (gx, gy, gz), m/s2
 
+    Raises
+    ------
+    ValueError
+        If a facet group named by the body does not exist on its mesh.
+
     Attributes
     ----------
     u, v, a : ndarray, shape (n_dofs,)
@@ -80,10 +85,12 @@ class ElasticStructure:
     # --- sizes and helpers ---------------------------------------------------
     @property
     def f_ext(self) -> np.ndarray:
+        """Constant external load: self-weight plus facet pressures and tractions, N."""
         return self.f_gravity + self.f_pressure
 
     @property
     def sizes(self) -> dict:
+        """Numbers of ``dofs``, ``free_dofs``, ``elements`` and ``nodes`` of the model."""
         return {"dofs": int(self.basis.N), "free_dofs": int(self.free.size),
                 "elements": int(self.mesh.t.shape[1]), "nodes": int(self.mesh.p.shape[1])}
 
@@ -103,6 +110,12 @@ class ElasticStructure:
 
         Newmark average acceleration is unconditionally stable: this is advice for
         the coupling (Eq 23), not a limit of this solver.
+
+        Returns
+        -------
+        float
+            Shortest element edge (of the three at each hexahedron's first corner)
+            over the wave speed C_s, s.
         """
         p, t = self.mesh.p, self.mesh.t
         edges = ((0, 1), (0, 3), (0, 4))  # skfem hex: three edges at corner 0
@@ -115,6 +128,16 @@ class ElasticStructure:
 
         With ``kinematics='nonlinear'`` the load is applied in ``body.load_steps``
         equal increments, each solved by Newton's method (f_int(u) = f).
+
+        Parameters
+        ----------
+        f : ndarray, shape (n_dofs,), optional
+            Load, N; the constant external load ``f_ext`` when omitted.
+
+        Returns
+        -------
+        ndarray, shape (n_dofs,)
+            The displacement ``u`` (also stored), m.
         """
         f = self.f_ext if f is None else f
         fr = self.free
@@ -152,7 +175,15 @@ class ElasticStructure:
         return self._restrict(self.svk.tangent(self._full(x)))
 
     def start(self, dt: float, f: np.ndarray | None = None) -> None:
-        """Prepare Newmark with step ``dt`` (s): build K_eff's solver and a_0."""
+        """Prepare Newmark with step ``dt`` (s): build K_eff's solver and a_0.
+
+        Parameters
+        ----------
+        dt : float
+            Time step, s.
+        f : ndarray, shape (n_dofs,), optional
+            Load at the current time, N, from which a_0 is computed; ``f_ext`` when omitted.
+        """
         f = self.f_ext if f is None else f
         Mf, Kf = self._restrict(self.M), self._restrict(self.K)
         self.integrator = Newmark(Mf, Kf, self.body.rayleigh, dt, lambda A: self._solver(A, dynamic=True))
@@ -164,7 +195,20 @@ class ElasticStructure:
         self._f_prev = f.copy()
 
     def step(self, f: np.ndarray | None = None) -> None:
-        """Advance one Newmark step under the load ``f`` at t + dt (default: constant load), N."""
+        """Advance one Newmark step under the load ``f`` at t + dt (default: constant load), N.
+
+        Parameters
+        ----------
+        f : ndarray, shape (n_dofs,), optional
+            Load at t + dt, N; ``f_ext`` when omitted.
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`start` has not been called.
+        DivergenceError
+            If the displacement becomes non-finite.
+        """
         if self.integrator is None:
             raise RuntimeError("call start(dt) before step()")
         f = self.f_ext if f is None else f
@@ -237,6 +281,11 @@ class ElasticStructure:
         ``gravity`` is the change of gravitational potential (-f_g . u); ``work`` is
         done by the other loads, ``dissipated`` by damping;
         ``total = kinetic + strain + gravity - work + dissipated`` is conserved.
+
+        Returns
+        -------
+        dict of str to float
+            ``kinetic``, ``strain``, ``gravity``, ``work``, ``dissipated`` and ``total``, J.
         """
         ke = 0.5 * float(self.v @ (self.M @ self.v))
         if self.body.kinematics == "linear":
@@ -251,21 +300,54 @@ class ElasticStructure:
         """Sparse operator giving the displacement at ``points`` (shape (3, n), m).
 
         ``(P @ u).reshape(3, n)`` are the three components at each point.
+
+        Parameters
+        ----------
+        points : array_like, shape (3, n)
+            Probe points, m.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (3 n, n_dofs)
+            The probe operator ``P``.
         """
         return self.basis.probes(np.asarray(points, dtype=float)).tocsr()
 
     def displacement_at(self, points: np.ndarray) -> np.ndarray:
-        """Displacement at ``points`` (3, n), m; returns shape (3, n)."""
+        """Displacement at ``points`` (3, n), m; returns shape (3, n).
+
+        Parameters
+        ----------
+        points : array_like, shape (3, n)
+            Probe points, m.
+
+        Returns
+        -------
+        ndarray, shape (3, n)
+            The three displacement components at each point, m.
+        """
         points = np.asarray(points, dtype=float).reshape(3, -1)
         return (self.probe_matrix(points) @ self.u).reshape(3, -1)
 
     def von_mises_elements(self) -> np.ndarray:
         """Von Mises stress, mean per element, Pa: of the small-strain stress for a linear
-        body, of the Cauchy stress for a nonlinear one (rotations leave it unchanged)."""
+        body, of the Cauchy stress for a nonlinear one (rotations leave it unchanged).
+
+        Returns
+        -------
+        ndarray, shape (n_elements,)
+            Von Mises stress of each element, Pa.
+        """
         if self.body.kinematics == "nonlinear":
             return self.svk.von_mises(self.u)
         return elasticity.von_mises_elements(self.basis, self.u, self.body.material)
 
     def von_mises(self) -> np.ndarray:
-        """Von Mises stress at the mesh vertices (mean of the elements around each), Pa."""
+        """Von Mises stress at the mesh vertices (mean of the elements around each), Pa.
+
+        Returns
+        -------
+        ndarray, shape (n_vertices,)
+            Von Mises stress at each vertex, Pa.
+        """
         return elasticity.to_vertices(self.mesh, self.von_mises_elements())

@@ -21,12 +21,38 @@ INTORDER = {"Hex1": 2, "HexS2": 4, "Hex2": 4}
 
 
 def vector_basis(mesh: skfem.MeshHex1, element: str) -> skfem.CellBasis:
-    """Displacement basis (3 components) of ``element`` on ``mesh``."""
+    """Displacement basis (3 components) of ``element`` on ``mesh``.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshHex1
+        Hexahedral mesh (coordinates in m).
+    element : {'Hex1', 'HexS2', 'Hex2'}
+        Element of each displacement component; also sets the Gauss order (``INTORDER``).
+
+    Returns
+    -------
+    skfem.CellBasis
+        The vector displacement basis.
+    """
     return skfem.Basis(mesh, skfem.ElementVector(ELEMENT_TYPES[element]()), intorder=INTORDER[element])
 
 
 def stress(eps, lam: float, mu: float):
-    """Cauchy stress of a small strain ``eps``, Pa."""
+    """Cauchy stress of a small strain ``eps``, Pa.
+
+    Parameters
+    ----------
+    eps : ndarray, shape (3, 3, ...)
+        Small-strain tensor, e.g. at every quadrature point of every element.
+    lam, mu : float
+        Lamé parameters, Pa.
+
+    Returns
+    -------
+    ndarray, shape of ``eps``
+        sigma = lambda tr(eps) I + 2 mu eps, Pa.
+    """
     return lam * eye(trace(eps), eps.shape[0]) + 2.0 * mu * eps
 
 
@@ -57,6 +83,18 @@ def stiffness(basis: skfem.CellBasis, material: Material) -> sp.csr_matrix:
     Assembled from the nine scalar matrices D_ij = int d_i phi_b d_j phi_a (25x faster
     than the vector form on quadratic hexahedra): block (c, d) is
     lambda D_dc + mu D_cd + mu delta_cd sum_k D_kk.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis (:func:`vector_basis`).
+    material : Material
+        Gives the Lamé parameters, Pa.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (n_dofs, n_dofs)
+        The stiffness matrix K, N/m.
     """
     lam, mu = material.lame
     sb = _scalar_basis(basis)
@@ -73,6 +111,25 @@ def mass(basis: skfem.CellBasis, rho: float, lumped: bool = False) -> sp.csr_mat
 
     Row-sum lumping of quadratic serendipity elements gives negative corner masses;
     it is offered for Hex1 and Hex2 (positive for these) and refused for HexS2.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis (:func:`vector_basis`).
+    rho : float
+        Density, kg/m3.
+    lumped : bool, default False
+        Return the row-sum lumped (diagonal) mass instead of the consistent one.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape (n_dofs, n_dofs)
+        The mass matrix M, kg.
+
+    Raises
+    ------
+    ValueError
+        If ``lumped`` and lumping gives a non-positive mass (HexS2).
     """
     Ms = BilinearForm(lambda u, v, _: rho * u * v).assemble(_scalar_basis(basis))
     M = _vector_matrix(basis, [[Ms if c == d else None for d in range(3)] for c in range(3)])
@@ -86,7 +143,22 @@ def mass(basis: skfem.CellBasis, rho: float, lumped: bool = False) -> sp.csr_mat
 
 
 def body_force(basis: skfem.CellBasis, rho: float, g) -> np.ndarray:
-    """Consistent load of the self-weight rho g, N."""
+    """Consistent load of the self-weight rho g, N.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis (:func:`vector_basis`).
+    rho : float
+        Density, kg/m3.
+    g : (gx, gy, gz)
+        Gravitational acceleration, m/s2.
+
+    Returns
+    -------
+    ndarray, shape (n_dofs,)
+        The load vector, N.
+    """
     g = np.asarray(g, dtype=float)
 
     @LinearForm
@@ -97,7 +169,22 @@ def body_force(basis: skfem.CellBasis, rho: float, g) -> np.ndarray:
 
 
 def facet_basis(basis: skfem.CellBasis, facets: np.ndarray, element: str) -> skfem.FacetBasis:
-    """Trace of ``basis`` (of ``element``) on the boundary ``facets``."""
+    """Trace of ``basis`` (of ``element``) on the boundary ``facets``.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis (:func:`vector_basis`).
+    facets : ndarray of int
+        Indices of the boundary facets, e.g. ``mesh.boundaries[name]``.
+    element : {'Hex1', 'HexS2', 'Hex2'}
+        Element of ``basis``; sets the Gauss order.
+
+    Returns
+    -------
+    skfem.FacetBasis
+        The vector basis on ``facets``.
+    """
     return skfem.FacetBasis(basis.mesh, basis.elem, facets=facets, intorder=INTORDER[element])
 
 
@@ -105,6 +192,18 @@ def pressure_load(fbasis: skfem.FacetBasis, p) -> np.ndarray:
     """Consistent load of a pressure ``p`` (Pa) pushing into the body: traction -p n, N.
 
     ``p`` is a number or an array of shape ``(n_facets, n_quadrature_points)``.
+
+    Parameters
+    ----------
+    fbasis : skfem.FacetBasis
+        Vector basis on the loaded facets (:func:`facet_basis`).
+    p : float or ndarray, shape (n_facets, n_quadrature_points)
+        Pressure, Pa.
+
+    Returns
+    -------
+    ndarray, shape (n_dofs,)
+        The load vector, N.
     """
 
     @LinearForm
@@ -116,7 +215,20 @@ def pressure_load(fbasis: skfem.FacetBasis, p) -> np.ndarray:
 
 
 def traction_load(fbasis: skfem.FacetBasis, t) -> np.ndarray:
-    """Consistent load of a uniform traction vector ``t`` (Pa), N."""
+    """Consistent load of a uniform traction vector ``t`` (Pa), N.
+
+    Parameters
+    ----------
+    fbasis : skfem.FacetBasis
+        Vector basis on the loaded facets (:func:`facet_basis`).
+    t : (tx, ty, tz)
+        Traction vector, Pa.
+
+    Returns
+    -------
+    ndarray, shape (n_dofs,)
+        The load vector, N.
+    """
     t = np.asarray(t, dtype=float)
 
     @LinearForm
@@ -127,7 +239,22 @@ def traction_load(fbasis: skfem.FacetBasis, t) -> np.ndarray:
 
 
 def von_mises_elements(basis: skfem.CellBasis, u: np.ndarray, material: Material) -> np.ndarray:
-    """Von Mises stress of the small-strain stress, mean over each element's quadrature points, Pa."""
+    """Von Mises stress of the small-strain stress, mean over each element's quadrature points, Pa.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis (:func:`vector_basis`).
+    u : ndarray, shape (n_dofs,)
+        Displacement, m.
+    material : Material
+        Gives the Lamé parameters, Pa.
+
+    Returns
+    -------
+    ndarray, shape (n_elements,)
+        Von Mises stress of each element, Pa.
+    """
     lam, mu = material.lame
     grad = basis.interpolate(u).grad  # (3, 3, n_elements, n_points)
     eps = 0.5 * (grad + grad.transpose(1, 0, 2, 3))
@@ -137,7 +264,20 @@ def von_mises_elements(basis: skfem.CellBasis, u: np.ndarray, material: Material
 
 
 def to_vertices(mesh: skfem.Mesh, per_element: np.ndarray) -> np.ndarray:
-    """Mean of the element values around each mesh vertex."""
+    """Mean of the element values around each mesh vertex.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        The mesh of the elements.
+    per_element : ndarray, shape (n_elements,)
+        One value per element.
+
+    Returns
+    -------
+    ndarray, shape (n_vertices,)
+        Mean of ``per_element`` over the elements around each vertex (same unit).
+    """
     acc = np.bincount(mesh.t.ravel(), weights=np.repeat(per_element[None, :], mesh.t.shape[0], 0).ravel(),
                       minlength=mesh.p.shape[1])
     return acc / np.bincount(mesh.t.ravel(), minlength=mesh.p.shape[1])

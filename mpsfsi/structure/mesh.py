@@ -70,6 +70,11 @@ def load_mesh(path: str | Path, require: tuple[str, ...] | set[str] = ()) -> skf
     require : collection of str
         Facet names that must exist.
 
+    Returns
+    -------
+    skfem.MeshHex1
+        The mesh of the corner nodes, with the physical surfaces as ``mesh.boundaries``.
+
     Raises
     ------
     ValueError

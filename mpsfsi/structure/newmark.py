@@ -16,7 +16,15 @@ import scipy.sparse.linalg as spla
 
 @dataclass(frozen=True)
 class NewmarkCoefficients:
-    """The constants a0..a7 of Eq 19 for a step ``dt`` (s)."""
+    """The constants a0..a7 of Eq 19 for a step ``dt`` (s).
+
+    Parameters
+    ----------
+    dt : float
+        Time step, s.
+    beta, gamma : float
+        Newmark parameters; the defaults 1/4 and 1/2 are the average acceleration scheme.
+    """
 
     dt: float
     beta: float = 0.25
@@ -24,6 +32,7 @@ class NewmarkCoefficients:
 
     @property
     def a(self) -> tuple[float, ...]:
+        """The constants (a0, ..., a7) of Eq 19, in 1/s2, 1/s, 1/s, 1, 1, s, s, s."""
         dt, b, g = self.dt, self.beta, self.gamma
         return (1 / (b * dt**2), g / (b * dt), 1 / (b * dt), 1 / (2 * b) - 1,
                 g / b - 1, dt / 2 * (g / b - 2), dt * (1 - g), g * dt)
@@ -52,18 +61,59 @@ class Newmark:
         self.solver = make_solver((K + a0 * M + (a1 * self.C if self.C is not None else 0)).tocsr())
 
     def damping(self, x: np.ndarray) -> np.ndarray:
-        """C x (zero without damping)."""
+        """C x (zero without damping).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Velocity on the free DOFs, m/s.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The damping force C x, N.
+        """
         return self.C @ x if self.C is not None else np.zeros_like(x)
 
     def initial_acceleration(self, u, v, f) -> np.ndarray:
-        """a_0 = M^-1 (f - C v - K u)."""
+        """a_0 = M^-1 (f - C v - K u).
+
+        Parameters
+        ----------
+        u, v : ndarray, shape (n,)
+            Initial displacement (m) and velocity (m/s) on the free DOFs.
+        f : ndarray, shape (n,)
+            Initial load on the free DOFs, N.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The initial acceleration a_0, m/s2.
+        """
         rhs = f - self.damping(v) - self.K @ u
         if not np.any(rhs):
             return np.zeros_like(u)
         return spla.splu(sp.csc_matrix(self.M), permc_spec="MMD_AT_PLUS_A").solve(rhs)
 
     def step(self, u, v, a, f_next):
-        """One step (Eqs 16-19): returns (u, v, a) at t + dt for the load ``f_next``."""
+        """One step (Eqs 16-19): returns (u, v, a) at t + dt for the load ``f_next``.
+
+        Parameters
+        ----------
+        u, v, a : ndarray, shape (n,)
+            Displacement (m), velocity (m/s) and acceleration (m/s2) at t.
+        f_next : ndarray, shape (n,)
+            Load at t + dt, N.
+
+        Returns
+        -------
+        u : ndarray, shape (n,)
+            Displacement at t + dt, m.
+        v : ndarray, shape (n,)
+            Velocity at t + dt, m/s.
+        a : ndarray, shape (n,)
+            Acceleration at t + dt, m/s2.
+        """
         a0, a1, a2, a3, a4, a5, a6, a7 = self.coef.a
         rhs = f_next + self.M @ (a0 * u + a2 * v + a3 * a)
         if self.C is not None:

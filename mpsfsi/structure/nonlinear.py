@@ -23,7 +23,20 @@ from mpsfsi.errors import DivergenceError
 
 
 class SaintVenantKirchhoff:
-    """Internal force, tangent and strain energy of a vector ``basis``, Pa material (lam, mu)."""
+    """Internal force, tangent and strain energy of a vector ``basis``, Pa material (lam, mu).
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis, its components interleaved (DOF 3 i + c).
+    lam, mu : float
+        Lamé parameters, Pa.
+
+    Raises
+    ------
+    RuntimeError
+        If the vector DOFs of ``basis`` are not interleaved.
+    """
 
     def __init__(self, basis: skfem.CellBasis, lam: float, mu: float):
         sb = skfem.CellBasis(basis.mesh, basis.elem.elem, quadrature=basis.quadrature)
@@ -48,7 +61,18 @@ class SaintVenantKirchhoff:
         return F, E, S
 
     def internal_force(self, u: np.ndarray) -> np.ndarray:
-        """f_int(u), N."""
+        """f_int(u), N.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_dofs,)
+            Displacement, m.
+
+        Returns
+        -------
+        ndarray, shape (n_dofs,)
+            The internal force f_int(u), N.
+        """
         F, _, S = self._stress(u)
         P = np.einsum("cieq,ikeq->ckeq", F, S)  # first Piola-Kirchhoff stress
         fe = np.einsum("akeq,ckeq,eq->ace", self.G, P, self.dx)
@@ -59,6 +83,16 @@ class SaintVenantKirchhoff:
 
         The element matrices are batched matrix products over (element, quadrature
         point) pairs, so BLAS does the work.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_dofs,)
+            Displacement, m.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (n_dofs, n_dofs)
+            The tangent stiffness K_T(u), N/m.
         """
         F, _, S = self._stress(u)
         n_loc, n_el, n_q = self.G.shape[0], self.G.shape[2], self.G.shape[3]
@@ -93,7 +127,18 @@ class SaintVenantKirchhoff:
         return self._csr
 
     def von_mises(self, u: np.ndarray) -> np.ndarray:
-        """Von Mises stress of the Cauchy stress sigma = F S F^T / det F, mean per element, Pa."""
+        """Von Mises stress of the Cauchy stress sigma = F S F^T / det F, mean per element, Pa.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_dofs,)
+            Displacement, m.
+
+        Returns
+        -------
+        ndarray, shape (n_elements,)
+            Von Mises stress of each element, Pa.
+        """
         F, _, S = self._stress(u)
         J = np.linalg.det(F.transpose(2, 3, 0, 1))  # (n_el, n_q)
         sigma = np.einsum("ikeq,kleq,jleq->ijeq", F, S, F) / J
@@ -101,7 +146,18 @@ class SaintVenantKirchhoff:
         return np.sqrt(1.5 * np.einsum("ijeq,ijeq->eq", dev, dev)).mean(axis=1)
 
     def strain_energy(self, u: np.ndarray) -> float:
-        """int (lambda/2 tr(E)^2 + mu E : E) dV, J."""
+        """int (lambda/2 tr(E)^2 + mu E : E) dV, J.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_dofs,)
+            Displacement, m.
+
+        Returns
+        -------
+        float
+            The strain energy, J.
+        """
         _, E, _ = self._stress(u)
         trE = E[0, 0] + E[1, 1] + E[2, 2]
         return float(np.sum((0.5 * self.lam * trE**2 + self.mu * np.einsum("kleq,kleq->eq", E, E)) * self.dx))
@@ -127,9 +183,15 @@ def newton(residual, factor, x0: np.ndarray, scale: float, tol: float, maxiter: 
     factor : callable
         ``factor(x)`` returns the factorised Jacobian at ``x``: an object with
         ``solve(b)``.
+    x0 : ndarray
+        Starting point.
     scale : float
         Convergence when |r| <= tol * scale (a force norm, N), or when the
         Newton update falls to round-off (|dx| <= 1e-12 |x|).
+    tol : float
+        Relative tolerance on |r| (see ``scale``).
+    maxiter : int
+        Most Newton updates.
     what : str
         Named in the error when Newton fails.
     min_iterations : int
@@ -147,9 +209,16 @@ def newton(residual, factor, x0: np.ndarray, scale: float, tol: float, maxiter: 
     Returns
     -------
     x : ndarray
+        The solution.
     iterations : int
+        Number of updates done.
     solver : object
         The factorised Jacobian last used (pass it to the next solve to reuse it).
+
+    Raises
+    ------
+    DivergenceError
+        If |r| does not meet the tolerance within ``maxiter`` updates or becomes non-finite.
     """
     goal = tol * scale
 

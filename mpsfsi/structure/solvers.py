@@ -36,6 +36,12 @@ def rigid_body_modes(doflocs: np.ndarray, components: list[np.ndarray]) -> np.nd
         Location of each DOF.
     components : list of 3 index arrays
         DOFs of the x, y and z displacement components.
+
+    Returns
+    -------
+    ndarray, shape (n_dofs, 6)
+        Unit translations along x, y, z, then rotations about x, y, z through the
+        mean DOF location (displacement per radian, m).
     """
     B = np.zeros((doflocs.shape[1], 6))
     x = doflocs - doflocs.mean(axis=1, keepdims=True)
@@ -49,7 +55,13 @@ def rigid_body_modes(doflocs: np.ndarray, components: list[np.ndarray]) -> np.nd
 
 
 class DirectSolver:
-    """Sparse LU factorisation of an SPD matrix, computed once, reused for every solve."""
+    """Sparse LU factorisation of an SPD matrix, computed once, reused for every solve.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (n, n)
+        The SPD matrix to factorise.
+    """
 
     name = "direct"
 
@@ -59,6 +71,25 @@ class DirectSolver:
         self.iterations = 0
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """Solve A x = b with the stored factorisation.
+
+        Parameters
+        ----------
+        b : ndarray, shape (n,)
+            Right-hand side.
+        x0 : ndarray, optional
+            Ignored; accepted for the interface shared with :class:`AMGSolver`.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The solution x.
+
+        Raises
+        ------
+        DivergenceError
+            If the solution is non-finite (singular matrix).
+        """
         x = self.lu.solve(b)
         if not np.all(np.isfinite(x)):
             raise DivergenceError("direct solve gave non-finite values: the matrix is singular "
@@ -67,7 +98,19 @@ class DirectSolver:
 
 
 class AMGSolver:
-    """CG preconditioned by a smoothed-aggregation hierarchy built once."""
+    """CG preconditioned by a smoothed-aggregation hierarchy built once.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (n, n)
+        The SPD matrix.
+    near_null : ndarray, shape (n, k)
+        Near-null-space vectors of the aggregation, e.g. the rigid-body modes.
+    tol : float
+        Relative residual at which CG stops.
+    maxiter : int
+        Most CG iterations.
+    """
 
     name = "amg"
 
@@ -80,6 +123,25 @@ class AMGSolver:
         self.iterations = 0
 
     def solve(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
+        """Solve A x = b by preconditioned CG; the iteration count is kept in ``iterations``.
+
+        Parameters
+        ----------
+        b : ndarray, shape (n,)
+            Right-hand side.
+        x0 : ndarray, optional
+            Initial guess; zero when omitted.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The solution x.
+
+        Raises
+        ------
+        DivergenceError
+            If CG does not converge within ``maxiter`` iterations or gives non-finite values.
+        """
         count = [0]
 
         def callback(_):
@@ -97,7 +159,27 @@ class AMGSolver:
 
 
 def make_solver(A: sp.spmatrix, kind: str, near_null: np.ndarray, tol: float, dynamic: bool):
-    """A solver for ``A``; ``kind='auto'`` picks by size and by how often it is reused."""
+    """A solver for ``A``; ``kind='auto'`` picks by size and by how often it is reused.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (n, n)
+        The SPD matrix.
+    kind : {'auto', 'direct', 'amg'}
+        'auto' factorises up to ``DIRECT_MAX_DOFS_DYNAMIC`` (``dynamic``) or
+        ``DIRECT_MAX_DOFS_STATIC`` DOFs and uses AMG-CG above.
+    near_null : ndarray, shape (n, k)
+        Near-null-space vectors for AMG, e.g. the rigid-body modes.
+    tol : float
+        Relative residual of AMG-CG.
+    dynamic : bool
+        Whether the solver is reused over many Newmark steps.
+
+    Returns
+    -------
+    DirectSolver or AMGSolver
+        An object with ``solve(b, x0)`` and ``iterations``.
+    """
     if kind == "auto":
         limit = DIRECT_MAX_DOFS_DYNAMIC if dynamic else DIRECT_MAX_DOFS_STATIC
         kind = "direct" if A.shape[0] <= limit else "amg"

@@ -21,7 +21,27 @@ VERTICAL = 1  # y
 
 
 def facet_axis(mesh: skfem.MeshHex1, facets: np.ndarray, name: str) -> int:
-    """Axis (0, 1, 2) of the normal of a plane, axis-aligned facet group."""
+    """Axis (0, 1, 2) of the normal of a plane, axis-aligned facet group.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshHex1
+        The body's mesh.
+    facets : ndarray of int
+        Indices of the facets of the group.
+    name : str
+        Name of the group, for the error message.
+
+    Returns
+    -------
+    int
+        The axis (0: x, 1: y, 2: z) normal to the facets.
+
+    Raises
+    ------
+    ValueError
+        If the facets do not lie in one plane normal to x, y or z.
+    """
     pts = mesh.p[:, mesh.facets[:, facets].ravel()]
     spread = np.ptp(pts, axis=1)
     axis = int(np.argmin(spread))
@@ -32,7 +52,21 @@ def facet_axis(mesh: skfem.MeshHex1, facets: np.ndarray, name: str) -> int:
 
 
 def fixed_dofs(basis: skfem.CellBasis, body: ElasticBody) -> np.ndarray:
-    """Sorted indices of the DOFs held at zero by the body's supports."""
+    """Sorted indices of the DOFs held at zero by the body's supports.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        Vector displacement basis on the body's mesh (with its named facets).
+    body : ElasticBody
+        Gives the ``clamped``, ``symmetry`` and ``simply_supported`` facet groups
+        and the ``support_model``.
+
+    Returns
+    -------
+    ndarray of int
+        The fixed DOFs, each once (empty without supports).
+    """
     mesh = basis.mesh
     fixed = []
     for name in body.clamped:
