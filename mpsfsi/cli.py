@@ -205,6 +205,10 @@ def cmd_study(args) -> int:
         point = ", ".join(f"{k}={r[k]}" for k in varies)
         err_txt = f"{100 * err:+.3f} %" if err is not None else f"{r[metric]:.6g}"
         print(f" {mark} {point:40s} {metric} {err_txt:>12s}  {r['wall_time']:8.2f} s")
+    for level, i in info["fastest_within"].items():
+        best = (", ".join(f"{k}={rows[i][k]}" for k in varies) + f" ({rows[i]['wall_time']:.1f} s)"
+                if i is not None else "none")
+        print(f"fastest within {100 * level:g} %: {best}")
     if "order" in info:
         print(f"observed order {info['order']:.2f}, Richardson {metric} = {info['extrapolated']:.6g}")
     return 0

@@ -259,6 +259,31 @@ def pareto(cost, error) -> np.ndarray:
     return keep
 
 
+def fastest_within(cost, error, levels=(0.01, 0.05, 0.10)) -> dict:
+    """The cheapest run whose |error| is within each level.
+
+    Parameters
+    ----------
+    cost : sequence of float
+        The cost of each run (e.g. wall time, s).
+    error : sequence of float
+        The error of each run (relative, or absolute for a metric that is an error).
+    levels : sequence of float
+        The error levels (0.01: 1 %).
+
+    Returns
+    -------
+    dict
+        Level -> index of the cheapest run with |error| <= level, or None if no run is.
+    """
+    cost, error = np.asarray(cost, float), np.abs(np.asarray(error, float))
+    out = {}
+    for level in levels:
+        ok = np.flatnonzero(error <= level)
+        out[level] = int(ok[np.argmin(cost[ok])]) if ok.size else None
+    return out
+
+
 def write_study(rows: list[dict], out, metric: str, resolution: str | None = None,
                 reference: float | str | None = None, varied=()) -> dict:
     """Write ``study.csv`` and the plots ``front.png`` (|error| of ``metric`` vs wall time,
@@ -287,7 +312,8 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     Returns
     -------
     dict
-        ``pareto`` (row indices), ``reference`` (the value used, if any) and, with
+        ``pareto`` (row indices), ``fastest_within`` (see :func:`fastest_within`),
+        ``reference`` (the value used, if any) and, with
         ``resolution``, ``order`` and ``extrapolated``.
 
     Raises
@@ -323,6 +349,7 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     cost = np.array([r["wall_time"] for r in rows], float)
     front = pareto(cost, err)
     info["pareto"] = [int(i) for i in np.nonzero(front)[0]]
+    info["fastest_within"] = fastest_within(cost, err)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.loglog(cost, err, "o", color="0.6", label="runs")
     order = np.argsort(cost[front])

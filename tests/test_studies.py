@@ -4,7 +4,7 @@ import csv
 import numpy as np
 import pytest
 
-from mpsfsi.studies import ladder, observed_order, pareto, richardson, run_study, write_study
+from mpsfsi.studies import fastest_within, ladder, observed_order, pareto, richardson, run_study, write_study
 
 
 def test_observed_order_and_richardson_are_exact_for_a_power_law():
@@ -29,6 +29,13 @@ def test_pareto_front():
     cost = [1, 2, 3, 4]
     err = [0.5, 0.1, 0.2, 0.05]
     assert pareto(cost, err).tolist() == [True, True, False, True]
+
+
+def test_fastest_within_each_error_level():
+    cost = [4, 1, 3, 2]
+    err = [0.004, 0.2, -0.03, 0.08]
+    assert fastest_within(cost, err) == {0.01: 0, 0.05: 2, 0.10: 3}
+    assert fastest_within(cost, err, levels=(0.001,)) == {0.001: None}
 
 
 def test_parallel_study_equals_serial(tmp_path):
