@@ -242,13 +242,15 @@ def ghost_pressure(x, p, member, nbr, cnt, rows, re, rho, g, out):
 
 
 @njit
-def collision(x, v, nbr, cnt, rows, distance, restitution, out):
-    """Velocity change of the pairwise collision model (Koshizuka's MPS code).
+def collision(x, v, nbr, cnt, rows, fluid, distance, wall_distance, restitution, out):
+    """Velocity change of the pairwise collision model (Koshizuka's MPS code), with walls.
 
-    For every neighbour j closer than ``distance`` that approaches i, the particle
-    gets -(1 + e)/2 ((v_i - v_j).n) n, n = (r_j - r_i) / r_ij: equal masses, and
-    the opposite change for j in its own row, so momentum is conserved between fluid
-    particles.
+    For every fluid neighbour j closer than ``distance`` that approaches i, the
+    particle gets -(1 + e)/2 ((v_i - v_j).n) n, n = (r_j - r_i) / r_ij: equal masses,
+    and the opposite change for j in its own row, so momentum is conserved between
+    fluid particles. A wall, ghost or moving-boundary neighbour closer than
+    ``wall_distance`` that i approaches is an infinite mass: i gets
+    -(1 + e) ((v_i - v_j).n) n, its approach velocity reversed and scaled by e.
 
     Parameters
     ----------
@@ -256,7 +258,12 @@ def collision(x, v, nbr, cnt, rows, distance, restitution, out):
     v : ndarray, shape (n, D), m/s
     nbr, cnt, rows
         See :func:`density_and_asymmetry`.
+    fluid : ndarray, shape (n,), bool
+        Fluid particles; the others are walls.
     distance : float, m
+        Contact distance between fluid particles.
+    wall_distance : float, m
+        Contact distance between a fluid particle and a wall particle.
     restitution : float
         Coefficient e in [0, 1].
     out : ndarray, shape (n, D), m/s, out
@@ -274,7 +281,15 @@ def collision(x, v, nbr, cnt, rows, distance, restitution, out):
                 t = x[j, d] - x[i, d]
                 r2 += t * t
                 vn += (v[i, d] - v[j, d]) * t
-            if r2 < distance * distance and vn > 0.0:
+            if vn <= 0.0:
+                continue
+            if fluid[j]:
+                if r2 >= distance * distance:
+                    continue
                 f = 0.5 * (1.0 + restitution) * vn / r2
-                for d in range(dim):
-                    out[i, d] -= f * (x[j, d] - x[i, d])
+            else:
+                if r2 >= wall_distance * wall_distance:
+                    continue
+                f = (1.0 + restitution) * vn / r2
+            for d in range(dim):
+                out[i, d] -= f * (x[j, d] - x[i, d])

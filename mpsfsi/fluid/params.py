@@ -66,6 +66,13 @@ class MPSParams:
     collision : bool
         Apply the pairwise collision model.
     collision_distance : float, in units of l0
+        Contact distance between two fluid particles.
+    wall_collision_distance : float, in units of l0
+        Contact distance between a fluid particle and a wall, ghost or moving-boundary
+        particle (an infinite mass). Above l0 / sqrt(2), the distance from the centre
+        of a square of four wall particles to each, so that a particle cannot slip
+        through the holes of a 3D wall lattice; below 1, so that water at rest on the
+        lattice, l0 from the wall, is not touched.
     restitution : float in [0, 1]
     resort_interval : int
         Steps between re-sorting the particle arrays by cell.
@@ -94,6 +101,7 @@ class MPSParams:
     compressibility: float = 4.5e-10
     collision: bool = True
     collision_distance: float = 0.5
+    wall_collision_distance: float = 0.8
     restitution: float = 0.2
     resort_interval: int = 10
     skin: float = 0.4
@@ -133,8 +141,9 @@ class MPSParams:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
             _fail("compressibility", self.compressibility, "must be a finite number >= 0")
-        if not 0 < self.collision_distance < 1:
-            _fail("collision_distance", self.collision_distance, "must lie in (0, 1) (units of l0)")
+        for name in ("collision_distance", "wall_collision_distance"):
+            if not 0 < getattr(self, name) < 1:
+                _fail(name, getattr(self, name), "must lie in (0, 1) (units of l0)")
         if not 0 <= self.restitution <= 1:
             _fail("restitution", self.restitution, "must lie in [0, 1]")
         if not (isinstance(self.resort_interval, int) and self.resort_interval >= 1):

@@ -305,8 +305,8 @@ class MPSSolver:
         if P.collision:
             lap_time("neighbours")
             dv = np.empty_like(v)
-            ok.collision(x, v, self._list.nbr, self._list.cnt, f, P.collision_distance * P.l0,
-                         P.restitution, dv)
+            ok.collision(x, v, self._list.nbr, self._list.cnt, f, self._kind == FLUID,
+                         P.collision_distance * P.l0, P.wall_collision_distance * P.l0, P.restitution, dv)
             v[f] += dv[f]
             x[f] += dt * dv[f]
             lap_time("rest")

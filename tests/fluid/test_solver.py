@@ -31,6 +31,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("re_grad", 0.9, "re_grad = 0.9"), ("nu", -1e-6, "nu = -1e-06"), ("ppe_tol", 2.0, "ppe_tol = 2.0"),
     ("ppe_maxiter", 0, "ppe_maxiter = 0"), ("restitution", 1.5, "restitution = 1.5"),
     ("collision_distance", 1.0, "collision_distance = 1.0"), ("resort_interval", 0, "resort_interval = 0"),
+    ("wall_collision_distance", 0.0, "wall_collision_distance = 0.0"),
     ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"), ("amg_reuse", 0, "amg_reuse = 0"),
     ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"),
 ])
@@ -52,6 +53,25 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2), domain=((0, 0), (1, 1)))
     with pytest.raises(ValueError, match="dt = -0.001"):
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(-1e-3)
+
+
+@pytest.mark.parametrize("dim, wall_collision_distance, through", [(2, 0.8, False), (3, 0.8, False), (3, 0.5, True)])
+def test_a_drop_does_not_slip_through_the_holes_of_a_wall(dim, wall_collision_distance, through):
+    """A lone particle falling at 1.15 m/s onto the floor right above the centre of a
+    square of wall particles (3D; between two in 2D) stays above the floor's wall
+    layer over 20 ms with the wall contact distance 0.8 l0 (> l0 / sqrt(2)); at
+    0.5 l0 (the fluid-fluid distance) it passes below the 3D wall layer into the ghosts."""
+    l0 = 0.005
+    hi = np.array([0.1, 0.05, 0.1][:dim])
+    drop = Particles(np.array([[0.05, 0.0065, 0.05][:dim]]), np.array([FLUID], np.int8),
+                     v=np.array([[0.0, -1.15, 0.0][:dim]]))
+    parts = Particles.concatenate(box_tank(np.zeros(dim), hi, l0), drop)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=dim, wall_collision_distance=wall_collision_distance))
+    lowest = np.inf
+    for _ in range(200):
+        solver.step(1e-4)
+        lowest = min(lowest, solver.particles.x[-1, 1])
+    assert (lowest < -l0 / 2) == through
 
 
 def floor_pressure(state, floor, l0):
