@@ -200,9 +200,12 @@ def cmd_study(args) -> int:
     info = write_study(rows, out, metric, resolution, reference, varied=list(varies))
     print(f"{len(rows)} runs -> {out}/study.csv; Pareto-optimal: {info['pareto']}")
     for i, r in enumerate(rows):
-        err = (r[metric] - info["reference"]) / info["reference"] if "reference" in info else r.get(f"{metric}_rel_error")
         mark = "*" if i in info["pareto"] else " "
         point = ", ".join(f"{k}={r[k]}" for k in varies)
+        if metric not in r:
+            print(f"   {point:40s} {r['status'][:60]}  {r['wall_time']:8.2f} s")
+            continue
+        err = (r[metric] - info["reference"]) / info["reference"] if "reference" in info else r.get(f"{metric}_rel_error")
         err_txt = f"{100 * err:+.3f} %" if err is not None else f"{r[metric]:.6g}"
         print(f" {mark} {point:40s} {metric} {err_txt:>12s}  {r['wall_time']:8.2f} s")
     for level, i in info["fastest_within"].items():

@@ -20,10 +20,12 @@ def observed_order(h, f) -> float:
     Returns
     -------
     float
-        The observed order p, or NaN where the three values are not monotone or no
-        order in [0.001, 20] fits.
+        The observed order p, or NaN where a value is not finite (a failed run), the three
+        values are not monotone or no order in [0.001, 20] fits.
     """
     h, f = np.asarray(h, float), np.asarray(f, float)
+    if not (np.all(np.isfinite(h)) and np.all(np.isfinite(f))):
+        return float("nan")
     i = np.argsort(h)[:3]
     h1, h2, h3 = h[i]
     f1, f2, f3 = f[i]
@@ -171,13 +173,20 @@ def run_one(case: str, preset: str | None, overrides: dict) -> dict:
     Returns
     -------
     dict
-        ``overrides``, ``wall_time`` (s), ``peak_memory_mb`` (MB), ``size_*`` (the
-        model sizes) and, per metric, its value and ``NAME_rel_error``.
+        ``overrides``, ``status`` ('ok', or 'failed: ' and the error of a run that
+        diverged, whose other entries are then only ``wall_time``), ``wall_time`` (s),
+        ``peak_memory_mb`` (MB), ``size_*`` (the model sizes) and, per metric, its
+        value and ``NAME_rel_error``.
     """
     import resource
+    import time
 
-    _, params, result, metrics = run_case(case, preset, overrides, progress=False)
-    row = dict(overrides)
+    start = time.perf_counter()
+    try:
+        _, params, result, metrics = run_case(case, preset, overrides, progress=False)
+    except (RuntimeError, ValueError) as err:   # DivergenceError, a particle leaving the domain
+        return {**overrides, "status": f"failed: {err}", "wall_time": time.perf_counter() - start}
+    row = dict(overrides, status="ok")
     row.update(wall_time=result.wall_time,
                peak_memory_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     row.update({f"size_{k}": v for k, v in result.sizes.items()})
@@ -237,7 +246,7 @@ def run_study(case: str, varies: dict, preset: str | None = None, fixed: dict | 
 
 
 def pareto(cost, error) -> np.ndarray:
-    """Mask of the runs no other run beats in both cost and |error|.
+    """Mask of the runs no other run beats in both cost and |error| (NaN errors excluded).
 
     Parameters
     ----------
@@ -256,7 +265,7 @@ def pareto(cost, error) -> np.ndarray:
     for i in range(len(cost)):
         better = (cost <= cost[i]) & (error <= error[i]) & ((cost < cost[i]) | (error < error[i]))
         keep[i] = not better.any()
-    return keep
+    return keep & np.isfinite(cost) & np.isfinite(error)
 
 
 def fastest_within(cost, error, levels=(0.01, 0.05, 0.10)) -> dict:
@@ -332,20 +341,26 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     info = {}
+
+    def write_csv(rows):
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        with (out / "study.csv").open("w", newline="") as fh:
+            w = csv.DictWriter(fh, keys)
+            w.writeheader()
+            w.writerows(rows)
+
     if reference is not None:
-        ref = float(rows[-1][metric] if reference == "finest" else reference)
+        ref = float(rows[-1].get(metric, np.nan) if reference == "finest" else reference)
         if not (np.isfinite(ref) and ref != 0):
-            raise ValueError(f"reference = {reference!r}: gives {ref}; the error needs a finite, non-zero value")
+            write_csv(rows)
+            raise ValueError(f"reference = {reference!r}: gives {ref}; the error needs a finite, non-zero value "
+                             f"(the runs are in {out / 'study.csv'})")
         info["reference"] = ref
-        rows = [{**r, f"{metric}_error_vs_reference": (r[metric] - ref) / ref} for r in rows]
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with (out / "study.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, keys)
-        w.writeheader()
-        w.writerows(rows)
+        rows = [{**r, f"{metric}_error_vs_reference": (r.get(metric, np.nan) - ref) / ref} for r in rows]
+    write_csv(rows)
     err_key = (f"{metric}_error_vs_reference" if reference is not None
                else f"{metric}_rel_error" if rows and rows[0].get(f"{metric}_rel_error") is not None else metric)
-    err = np.array([abs(r[err_key]) for r in rows], float)
+    err = np.array([abs(r.get(err_key, np.nan)) for r in rows], float)
     cost = np.array([r["wall_time"] for r in rows], float)
     front = pareto(cost, err)
     info["pareto"] = [int(i) for i in np.nonzero(front)[0]]
@@ -364,7 +379,7 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
                    if all(r[k] == rows[-1][k] for k in varied if k != resolution)]
     if resolution is not None and len({rows[i][resolution] for i in ladder_rows}) >= 3:
         h = np.array([rows[i][resolution] for i in ladder_rows], float)
-        f = np.array([rows[i][metric] for i in ladder_rows], float)
+        f = np.array([rows[i].get(metric, np.nan) for i in ladder_rows], float)
         err = err[ladder_rows]
         info["order"] = observed_order(h, f)
         info["extrapolated"] = richardson(h, f, info["order"]) if np.isfinite(info["order"]) else float("nan")

@@ -4,7 +4,8 @@ import csv
 import numpy as np
 import pytest
 
-from mpsfsi.studies import fastest_within, ladder, observed_order, pareto, richardson, run_study, write_study
+from mpsfsi.studies import (fastest_within, ladder, observed_order, pareto, richardson, run_one, run_study,
+                            write_study)
 
 
 def test_observed_order_and_richardson_are_exact_for_a_power_law():
@@ -78,3 +79,20 @@ def test_study_against_its_finest_run(tmp_path):
     assert (tmp_path / "convergence.png").stat().st_size > 0
     with pytest.raises(ValueError, match="reference"):
         write_study([{**r, "f": 0.0} for r in rows], tmp_path, "f", reference="finest")
+
+
+def test_a_failed_run_is_a_row_not_a_lost_study(tmp_path):
+    """A run that stops (the rubber gate under the staggered scheme: added-mass
+    instability) becomes a 'failed' row with its wall time; the study's table, front
+    and fastest settings are those of the runs that finished."""
+    failed = run_one("dambreak-gate", "coarse-2d", {"scheme": "css", "t_end": 0.02})
+    assert failed["status"].startswith("failed: ") and "added-mass" in failed["status"]
+    assert failed["wall_time"] > 0
+    rows = [{"dt": 2.0, "status": "ok", "f_rel_error": 0.03, "f": 1.03, "wall_time": 1.0},
+            {"dt": 1.0, **{k: failed[k] for k in ("status", "wall_time")}},
+            {"dt": 0.5, "status": "ok", "f_rel_error": 0.005, "f": 1.005, "wall_time": 4.0}]
+    info = write_study(rows, tmp_path, "f")
+    assert info["pareto"] == [0, 2]
+    assert info["fastest_within"] == {0.01: 2, 0.05: 0, 0.10: 0}
+    table = list(csv.DictReader((tmp_path / "study.csv").open()))
+    assert table[1]["status"].startswith("failed") and table[1]["f"] == ""
