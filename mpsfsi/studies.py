@@ -295,9 +295,12 @@ def fastest_within(cost, error, levels=(0.01, 0.05, 0.10)) -> dict:
 
 def write_study(rows: list[dict], out, metric: str, resolution: str | None = None,
                 reference: float | str | None = None, varied=()) -> dict:
-    """Write ``study.csv`` and the plots ``front.png`` (|error| of ``metric`` vs wall time,
-    Pareto-optimal runs marked) and, for a numeric ``resolution`` parameter,
-    ``convergence.png`` with the observed order and the Richardson value.
+    """Write a study's table, summary and plots into ``out``.
+
+    ``study.csv`` (one row per run), ``study.json`` (the metric, the error column,
+    the varied parameters and the returned dict), ``front.png`` (|error| of
+    ``metric`` against wall time, Pareto-optimal runs marked) and, for a numeric
+    ``resolution`` parameter, ``convergence.png`` with the observed order.
 
     Parameters
     ----------
@@ -331,6 +334,7 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
         For a ``reference`` that gives a non-finite or zero value.
     """
     import csv
+    import json
     from pathlib import Path
 
     import matplotlib
@@ -392,4 +396,7 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
         fig.tight_layout()
         fig.savefig(out / "convergence.png", dpi=120)
         plt.close(fig)
+    summary = {"metric": metric, "error": err_key, "varied": list(varied), "resolution": resolution, **info}
+    (out / "study.json").write_text(json.dumps({k: {str(a): b for a, b in v.items()} if isinstance(v, dict) else v
+                                                for k, v in summary.items()}, indent=1) + "\n")
     return info
