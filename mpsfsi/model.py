@@ -7,11 +7,70 @@ facets beside a fluid.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mpsfsi.scene import Scene
+
+
+@dataclass
+class CouplingRecord:
+    """What the coupling loop keeps from step to step (checkpointed with the run).
+
+    Parameters
+    ----------
+    iterations : list of int
+        Iterations of every strongly coupled step.
+    stalled : list of int
+        Strongly coupled steps accepted as stalled (see ``runner._strong_step``).
+    scale : float, m
+        Largest displacement increment of a strongly coupled step so far (the
+        convergence scale).
+    imbalance, peak, growth : dict
+        Per body under staggered coupling: the energy its interface created (J), the
+        largest kinetic + strain energy it had (J), and the last cycle's created
+        energy with the count of cycles it grew in a row (``runner._check_added_mass``).
+    """
+
+    iterations: list = field(default_factory=list)
+    stalled: list = field(default_factory=list)
+    scale: float = 0.0
+    imbalance: dict = field(default_factory=dict)
+    peak: dict = field(default_factory=dict)
+    growth: dict = field(default_factory=dict)
+
+    def state(self) -> dict:
+        """A copy of the record for a checkpoint.
+
+        Returns
+        -------
+        dict
+            ``coupling_NAME`` for each field.
+        """
+        return {f"coupling_{name}": copy.copy(getattr(self, name)) for name in self.__dataclass_fields__}
+
+    def restore(self, state: dict) -> None:
+        """Take the fields back, in place, from a checkpoint's ``state`` (missing ones stay empty).
+
+        Parameters
+        ----------
+        state : dict
+            As written by :meth:`state`.
+        """
+        for name in self.__dataclass_fields__:
+            key = f"coupling_{name}"
+            if key not in state:
+                continue
+            value = getattr(self, name)
+            if isinstance(value, list):
+                value[:] = state[key]
+            elif isinstance(value, dict):
+                value.clear()
+                value.update(state[key])
+            else:
+                setattr(self, name, state[key])
 
 
 @dataclass
@@ -30,17 +89,8 @@ class Model:
         Per wetted body beside the fluid.
     moving_slices : dict of str to slice
         Where each interface's particles sit among the fluid's moving particles.
-    coupling_iterations : list of int
-        Iterations of every strongly coupled step.
-    coupling_stalled : list of int
-        Strongly coupled steps accepted as stalled (see ``runner._strong_step``).
-    coupling_scale : float, m
-        Largest displacement increment of a strongly coupled step so far (the
-        convergence scale).
-    coupling_imbalance, coupling_peak, coupling_growth : dict
-        Per body under staggered coupling: the energy its interface created (J), the
-        largest kinetic + strain energy it had (J), and the last cycle's created
-        energy with the count of cycles it grew in a row (``runner._check_added_mass``).
+    coupling_record : CouplingRecord
+        What the coupling loop keeps from step to step.
     fluid_depth : float, m
         Width in z that a 2D fluid's energies (J/m) count over in the system energy:
         that of the wetted slabs (1 m in 3D, or 2D without a body).
@@ -51,12 +101,7 @@ class Model:
     fluid: object = None
     interfaces: dict = field(default_factory=dict)
     moving_slices: dict = field(default_factory=dict)
-    coupling_iterations: list = field(default_factory=list)
-    coupling_stalled: list = field(default_factory=list)
-    coupling_scale: float = 0.0
-    coupling_imbalance: dict = field(default_factory=dict)
-    coupling_peak: dict = field(default_factory=dict)
-    coupling_growth: dict = field(default_factory=dict)
+    coupling_record: CouplingRecord = field(default_factory=CouplingRecord)
     fluid_depth: float = 1.0
 
     @property

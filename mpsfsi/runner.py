@@ -157,8 +157,8 @@ class _Recorder:
         for bname, s in m.structures.items():
             e = s.energies()
             row.update({f"{bname}_{k}": v for k, v in e.items()})
-            if bname in m.coupling_imbalance:
-                row[f"{bname}_interface_imbalance"] = m.coupling_imbalance[bname]
+            if bname in m.coupling_record.imbalance:
+                row[f"{bname}_interface_imbalance"] = m.coupling_record.imbalance[bname]
             system += e["kinetic"] + e["strain"] + e["gravity"]
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
@@ -342,10 +342,10 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
     timings = {name: dict(s.timings) for name, s in model.structures.items()}
     if model.fluid is not None:
         timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
-    if model.coupling_iterations:
-        its = np.asarray(model.coupling_iterations)
+    if model.coupling_record.iterations:
+        its = np.asarray(model.coupling_record.iterations)
         timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max()),
-                               "stalled_steps": len(model.coupling_stalled)}
+                               "stalled_steps": len(model.coupling_record.stalled)}
     return Result(scene, model, np.array([r["t"] for r in rec.rows]), rec.columns(lambda k: not is_energy(k)),
                   rec.columns(is_energy), wall_before + time.perf_counter() - t0, steps, timings)
 
@@ -406,12 +406,7 @@ class _Run:
         self.rec.restore(state["recorder"])
         # (absent from the checkpoints of earlier versions: the history then starts empty)
         self.quasi_newton.old = [(V.copy(), W.copy()) for V, W in state.get("quasi_newton", [])]
-        self.model.coupling_iterations[:] = state.get("coupling_iterations", [])
-        self.model.coupling_stalled[:] = state.get("coupling_stalled", [])
-        self.model.coupling_scale = state.get("coupling_scale", 0.0)
-        self.model.coupling_imbalance.update(state.get("coupling_imbalance", {}))
-        self.model.coupling_peak.update(state.get("coupling_peak", {}))
-        self.model.coupling_growth.update(state.get("coupling_growth", {}))
+        self.model.coupling_record.restore(state)
         self.position, self.due.next = state["position"], state["next_sample"]
 
     def fluid_step(self, dt: float) -> None:
@@ -451,11 +446,7 @@ class _Run:
                  "fluid": fluid_state(m.fluid, self.amg_matrix) if m.fluid is not None else None,
                  "loads": {name: f.copy() for name, f in self.rec.loads.items()},
                  "recorder": self.rec.state(), "quasi_newton": [(V.copy(), W.copy()) for V, W in self.quasi_newton.old],
-                 "coupling_iterations": list(self.model.coupling_iterations),
-                 "coupling_stalled": list(self.model.coupling_stalled), "coupling_scale": self.model.coupling_scale,
-                 "coupling_imbalance": dict(self.model.coupling_imbalance),
-                 "coupling_peak": dict(self.model.coupling_peak),
-                 "coupling_growth": dict(self.model.coupling_growth),
+                 **m.coupling_record.state(),
                  "position": self.position, "next_sample": self.due.next}
         path = write_checkpoint(self.out, self._header(), state)
         self._last_checkpoint = time.monotonic()
@@ -625,7 +616,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     lowest for ``STALL`` iterations, or is still above tol at ``max_iterations``, is
     accepted if |r| <= stall_tol * s (the fluid's discrete switches, free surface and
     collisions, can keep it from falling further) and recorded in
-    ``model.coupling_stalled``. An IQN-ILS step that fails to converge is repeated
+    ``model.coupling_record.stalled``. An IQN-ILS step that fails to converge is repeated
     once from t_n (``restart``) without the earlier steps' differences.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
@@ -686,7 +677,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
         if not np.all(np.isfinite(r)):
             raise DivergenceError(f"strong coupling diverged in step {cycle} (iteration {it}); lower dt")
         norm, step = np.linalg.norm(r), np.linalg.norm(out - u0)
-        scale = max(step, model.coupling_scale, 1e-300)
+        scale = max(step, model.coupling_record.scale, 1e-300)
         if norm < 0.9 * best[0]:
             best = (norm, it)
         stalled = (it - best[1] >= STALL or it == cfg.max_iterations) and norm <= cfg.stall_tol * scale
@@ -694,8 +685,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             if qn is not None:
                 qn.finish()
             if stalled:
-                model.coupling_stalled.append(cycle)
-            model.coupling_scale = max(model.coupling_scale, step)
+                model.coupling_record.stalled.append(cycle)
+            model.coupling_record.scale = max(model.coupling_record.scale, step)
             return it
         if qn is not None:
             new = qn.next_guess(guess, out)
@@ -738,7 +729,7 @@ def _check_added_mass(model: Model, name: str, cycle: int, created: float) -> No
 
     ``created`` = f . (u_n+1 - u_n - v_n dt) is the work the structure received from
     the interface forces f in this cycle minus the work the fluid gave them while the
-    interface moved at v_n; ``model.coupling_imbalance[name]`` sums it. A stable
+    interface moved at v_n; ``model.coupling_record.imbalance[name]`` sums it. A stable
     coupling keeps it O(dt) and of either sign. The instability multiplies it by
     about the ratio of added to structural mass every cycle: the run stops once it
     grew ``ADDED_MASS_GROWTH``-fold in ``ADDED_MASS_CYCLES`` cycles in a row with the
@@ -746,11 +737,12 @@ def _check_added_mass(model: Model, name: str, cycle: int, created: float) -> No
     the sum exceeds ``ADDED_MASS_EXCESS`` times that energy after 20 cycles.
     """
     e = model.structures[name].energies()
-    peak = model.coupling_peak[name] = max(model.coupling_peak.get(name, 0.0), e["kinetic"] + e["strain"])
-    made = model.coupling_imbalance[name]
-    last = model.coupling_growth.get(name, (0.0, 0))
+    record = model.coupling_record
+    peak = record.peak[name] = max(record.peak.get(name, 0.0), e["kinetic"] + e["strain"])
+    made = record.imbalance[name]
+    last = record.growth.get(name, (0.0, 0))
     streak = last[1] + 1 if created > ADDED_MASS_GROWTH * last[0] > 0 else 0
-    model.coupling_growth[name] = (created, streak)
+    record.growth[name] = (created, streak)
     fast = streak >= ADDED_MASS_CYCLES and made > 0.5 * peak
     slow = cycle >= 20 and made > ADDED_MASS_EXCESS * peak
     if (fast or slow) and peak > 0:
@@ -776,11 +768,11 @@ def _run_coupled(run: _Run, progress: bool) -> int:
     run.rec.loads = loads
     if cfg.scheme == "css":
         for name in model.interfaces:
-            model.coupling_imbalance[name] = 0.0
+            model.coupling_record.imbalance[name] = 0.0
     run.begin()
     fluid_steps = cfg.k if cfg.mode == "fluid-substeps" else 1
     struct_steps = 1 if cfg.mode == "fluid-substeps" else cfg.k
-    iterations = model.coupling_iterations
+    iterations = model.coupling_record.iterations
     for cycle in tqdm(range(run.position + 1, n_cycles + 1), initial=run.position, total=n_cycles,
                       disable=not progress, desc="coupling cycles", unit="cycle"):
         if cfg.scheme != "css":
@@ -798,7 +790,7 @@ def _run_coupled(run: _Run, progress: bool) -> int:
                     p_sum[name] = p_sum[name] + p
         except (ValueError, DivergenceError) as err:
             # a fluid that fails right after the interface's energy grew tenfold: the instability did it
-            growing = [n for n, (_, streak) in model.coupling_growth.items() if streak >= 1]
+            growing = [n for n, (_, streak) in model.coupling_record.growth.items() if streak >= 1]
             if growing:
                 raise _added_mass(model, growing[0], cycle, f"the fluid failed ({err})") from err
             raise
@@ -812,7 +804,7 @@ def _run_coupled(run: _Run, progress: bool) -> int:
                 raise DivergenceError(f"{name}: structure diverged in coupling cycle {cycle}")
             # the structure took f . (u_n+1 - u_n) from the fluid, which gave f . v_n dt_cycle
             created = float(loads[name] @ (s.u - u_n - v_n * dt_f * fluid_steps))
-            model.coupling_imbalance[name] += created
+            model.coupling_record.imbalance[name] += created
             _check_added_mass(model, name, cycle, created)
         run.end_of_step(f.time, cycle == n_cycles)
     return f.n_steps

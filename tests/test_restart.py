@@ -148,11 +148,11 @@ def test_strongly_coupled_restart_is_bitwise(tmp_path, monkeypatch, sorted_amg):
     # of the last steps and where the gate's Newton Jacobian was factorised
     scene = mpsfsi.build_scene("dambreak-gate", dim=2, t_end=0.003)
     full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
-    counts = list(full.model.coupling_iterations)
+    counts = list(full.model.coupling_record.iterations)
     n = sum(counts[:12]) + 1  # the first fluid step of cycle 13
     resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, n, position=13)
     assert checkpoint.read_checkpoint(checkpoint.checkpoints(tmp_path / "part")[0])[1]["quasi_newton"]
-    assert list(resumed.model.coupling_iterations) == counts
+    assert list(resumed.model.coupling_record.iterations) == counts
     a, b = full.model.structures["gate"], resumed.model.structures["gate"]
     assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
     _assert_same_series(full, resumed)
