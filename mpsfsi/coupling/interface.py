@@ -38,28 +38,11 @@ import scipy.sparse as sp
 import skfem
 from scipy.spatial import cKDTree
 
+from mpsfsi.fluid.operators import weight
 from mpsfsi.structure import elasticity
 
 TRANSFERS = ("shape", "kernel")
 LAYERS = 3  # one wall layer + two ghost layers (Fig 2)
-
-
-def kernel_weight(r: np.ndarray, re: float) -> np.ndarray:
-    """MPS kernel (Eq 3): re / (0.85 r + 0.15 re) - 1 for r < re, else 0.
-
-    Parameters
-    ----------
-    r : ndarray, m
-        Distances.
-    re : float, m
-        Kernel radius.
-
-    Returns
-    -------
-    ndarray
-        Kernel weight of each distance (dimensionless), same shape as ``r``.
-    """
-    return np.where(r < re, re / (0.85 * r + 0.15 * re) - 1.0, 0.0)
 
 
 def _row_normalised(rows, cols, w, shape) -> sp.csr_matrix:
@@ -349,7 +332,7 @@ class Interface:
         pairs = tree.query_ball_point(xv, r=self.rei)
         rows = np.repeat(verts, [len(c) for c in pairs])
         cols = np.concatenate([np.asarray(c, dtype=int) for c in pairs]) if len(rows) else np.zeros(0, int)
-        w = kernel_weight(np.linalg.norm(mesh.p[:d, rows].T - xw[cols], axis=1), self.rei)
+        w = weight(np.linalg.norm(mesh.p[:d, rows].T - xw[cols], axis=1), self.rei)
         K26 = _row_normalised(rows, cols, w, (nv, len(xw)))
         # fallback: nodes without a particle in r_ei take the shape-weighted mean of
         # the particles on their facets (rows of P^T restricted to the node's dofs)
@@ -362,7 +345,7 @@ class Interface:
         pairs = tree_v.query_ball_point(self.X[:, :d], r=self.rei)
         rows = np.repeat(np.arange(len(self.X)), [len(c) for c in pairs])
         cols = verts[np.concatenate([np.asarray(c, dtype=int) for c in pairs])] if len(rows) else np.zeros(0, int)
-        w = kernel_weight(np.linalg.norm(self.X[rows, :d] - mesh.p[:d, cols].T, axis=1), self.rei)
+        w = weight(np.linalg.norm(self.X[rows, :d] - mesh.p[:d, cols].T, axis=1), self.rei)
         self.K27 = _row_normalised(rows, cols, w, (len(self.X), nv))
         lonely = np.asarray(self.K27.sum(axis=1)).ravel() == 0
         self.fallback27 = sp.diags(lonely.astype(float)).tocsr()
