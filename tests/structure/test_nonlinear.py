@@ -137,3 +137,25 @@ def test_modified_newton_keeps_a_good_jacobian_and_refactors_a_poor_one():
                            solver=factor(np.zeros(1)), contraction=contraction)
         assert abs(x[0] - root) < 1e-11
         assert (len(calls) > 1) == refactored
+
+
+def test_the_gate_alone_converges_in_the_time_step():
+    """The 2D elastic gate of ``dambreak-gate`` (St Venant-Kirchhoff, HexS2, beta2 = 1e-5 s),
+    structure-only under a uniform 500 Pa on its wetted face: the free end's u_x over
+    20 ms is the same at dt = 1e-4 and 5e-5 s to 1e-4 of its value (measured: to 1e-6
+    m of 27 mm); the coupled gate's dependence on dt is not the structure's."""
+    import dataclasses
+
+    import mpsfsi
+    from mpsfsi.scene import PointProbe, Scene
+
+    runs = []
+    for dt in (1e-4, 5e-5):
+        scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d")
+        body = dataclasses.replace(scene.bodies[0], pressure=(("wetted", 500.0),))
+        probes = tuple(p for p in scene.probes if isinstance(p, PointProbe))
+        result = mpsfsi.simulate(Scene(bodies=(body,), probes=probes, dt=dt, t_end=0.02, output_interval=0.005),
+                                 progress=False)
+        runs.append(result.probes["C_ux"])
+    assert runs[0][-1] > 0.02
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-4 * runs[0][-1])
