@@ -4,7 +4,8 @@ One step of :class:`MPSSolver`:
 
 1. predictor: v* = v + dt (nu <lap v> + g) for fluid particles (Eqs 2, 6), x* = x + dt v*;
    moving-boundary particles move with their prescribed velocity;
-2. optional pairwise collision model (velocity and position corrections);
+2. optional pairwise collision model (velocity and position corrections; walls are infinite
+   masses within ``wall_collision_distance``);
 3. particle number density n* (Eq 9) and free surface (Eqs 10-11);
 4. PPE with the mixed source term (Eq 8), p = 0 on the free surface, fluid and wall
    particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
