@@ -48,10 +48,14 @@ def test_strong_coupling_runs_the_light_and_soft_gates(material):
     assert result.timings["coupling"]["iterations_mean"] < 10
 
 
-def test_softer_gate_opens_faster():
-    """E = 1 MPa against the rubber's 10 MPa: after 5 ms the soft free end is further
-    downstream."""
-    assert gate(**SOFT).probes["C_ux"][-1] > gate().probes["C_ux"][-1] > 0
+def test_the_first_milliseconds_do_not_depend_on_the_stiffness():
+    """E = 1 MPa against the rubber's 10 MPa: over the first 5 ms the water's load, not
+    the gate's stiffness, moves the free end (its first dry period is 0.1 s; the
+    elastic force at 0.24 mm of deflection is a fraction of a percent of the load), so
+    both free ends agree within 1 % (measured 0.07 %). Later the fluid's own variation
+    hides the stiffness: at 10 ms the soft end leads by 8 %, at 20 ms it lags by 6 %."""
+    soft, rubber = gate(**SOFT).probes["C_ux"][-1], gate().probes["C_ux"][-1]
+    assert rubber > 0 and soft == pytest.approx(rubber, rel=0.01)
 
 
 def test_steel_gate_swings_about_its_static_deflection():

@@ -14,6 +14,7 @@ def _fail(name: str, value, why: str):
 
 GRADIENTS = ("paper", "pmin")
 WALL_PRESSURES = ("mirror", "ppe")
+WALL_SOURCES = ("all", "fluid")
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,13 @@ class MPSParams:
         wall) and get their pressure by interpolation afterwards; 'ppe': wall
         particles are PPE unknowns (Section 2.1.6; their Laplacian stencil of radius
         4.01 l0 is cut off beyond the two ghost layers, which biases the pressure).
+    wall_source : {'all', 'fluid'}
+        Source of Eq 8 at the wall rows of the PPE. 'all': as at fluid rows
+        (divergence over every PPE neighbour, number-density term against n0). 'fluid':
+        divergence over the fluid neighbours only and no number-density term, so that
+        walls moving past each other (a gate's free end over the floor) or a body's
+        edge, whose wall particles have a number density off n0 with no water
+        compressed, get no pressure ~ gamma / dt^2 from it.
     amg_reuse : int
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
         rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).
@@ -95,6 +103,7 @@ class MPSParams:
     ppe_tol: float = 1e-8
     ppe_maxiter: int = 1000
     wall_pressure: str = "ppe"
+    wall_source: str = "all"
     amg_reuse: int = 20
     gradient: str = "paper"
     clamp_negative_pressure: bool = True
@@ -137,6 +146,8 @@ class MPSParams:
             _fail("amg_reuse", self.amg_reuse, "must be an integer >= 1")
         if self.wall_pressure not in WALL_PRESSURES:
             _fail("wall_pressure", self.wall_pressure, f"must be one of {', '.join(WALL_PRESSURES)}")
+        if self.wall_source not in WALL_SOURCES:
+            _fail("wall_source", self.wall_source, f"must be one of {', '.join(WALL_SOURCES)}")
         if self.gradient not in GRADIENTS:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):

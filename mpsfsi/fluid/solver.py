@@ -339,13 +339,25 @@ class MPSSolver:
         ppe_surface[dry] = True
         surf = ppe_surface[m]
         inner = m[~surf]
+        # Eq 8; with wall_source = 'fluid' a wall row measures the fluid only: its divergence
+        # sums over fluid neighbours (a gate's wall particles sliding over the floor's compress
+        # no water) and it has no number-density term (a wall particle's number density also
+        # changes as bodies move past each other or at a body's edge, with no water compressed)
+        fluid = self._kind == FLUID
         div = np.zeros(len(x))
-        ok.divergence(x, v, nbr, cnt, inner, self._member, re_grad, coef_grad, div)
-        source = ((1 - P.gamma) * rho / dt * div[m]
-                  - P.gamma * rho / dt**2 * (self._density[m] - self.grad.n0) / self.grad.n0)
+        if P.wall_source == "fluid":
+            ok.divergence(x, v, nbr, cnt, inner[fluid[inner]], self._member, re_grad, coef_grad, div)
+            ok.divergence(x, v, nbr, cnt, inner[~fluid[inner]], fluid, re_grad, coef_grad, div)
+        else:
+            ok.divergence(x, v, nbr, cnt, inner, self._member, re_grad, coef_grad, div)
+        gamma = P.gamma
+        compression = (self._density[m] - self.grad.n0) / self.grad.n0
+        if P.wall_source == "fluid":
+            compression[~fluid[m]] = 0.0
+        source = (1 - gamma) * rho / dt * div[m] - gamma * rho / dt**2 * compression
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
-        b = ppe.ghost_rhs(*args, v, self._kind == FLUID, rho / dt) - source
+        b = ppe.ghost_rhs(*args, v, fluid, rho / dt) - source
         b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from mpsfsi.fluid import operator_kernels as ok
 from mpsfsi.fluid.particles import FLUID, GHOST, MOVING, MOVING_GHOST, WALL, Particles
 from mpsfsi.fluid.probes import pressure_at, surge_front, water_height
 from mpsfsi.fluid.seeding import box_tank, fluid_block
@@ -33,7 +34,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("collision_distance", 1.0, "collision_distance = 1.0"), ("resort_interval", 0, "resort_interval = 0"),
     ("wall_collision_distance", 0.0, "wall_collision_distance = 0.0"),
     ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"), ("amg_reuse", 0, "amg_reuse = 0"),
-    ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"),
+    ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"), ("wall_source", "walls", "wall_source = 'walls'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -55,23 +56,44 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(-1e-3)
 
 
-@pytest.mark.parametrize("dim, wall_collision_distance, through", [(2, 0.8, False), (3, 0.8, False), (3, 0.5, True)])
-def test_a_drop_does_not_slip_through_the_holes_of_a_wall(dim, wall_collision_distance, through):
+@pytest.mark.parametrize("wall_collision_distance, h", [(0.8, 0.3), (0.5, 0.3), (0.8, 0.45)])
+def test_the_wall_contact_closes_the_holes_of_a_wall_lattice(wall_collision_distance, h):
+    """A particle falling at 1 m/s at height h (units of l0) over the centre of a square
+    of four wall particles is at distance sqrt(1/2 + h^2) from each: within the contact
+    distance each reverses (1 + e) of its approach velocity along their line, so the
+    particle gets du_y = (1 + e) 4 h^2 / (1/2 + h^2) m/s, and nothing beyond it. At
+    0.5 l0 (the fluid-fluid distance) the hole stays open at every height."""
+    e = 0.2
+    x = np.array([[0.0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1], [0.5, h, 0.5]])
+    v = np.zeros_like(x)
+    v[4, 1] = -1.0
+    nbr = np.array([[4, 0, 0, 0]] * 4 + [[0, 1, 2, 3]])
+    cnt = np.array([1, 1, 1, 1, 4])
+    fluid = np.array([False] * 4 + [True])
+    out = np.empty_like(x)
+    ok.collision(x, v, nbr, cnt, np.array([4]), fluid, 0.5, wall_collision_distance, e, out)
+    touching = 0.5 + h**2 < wall_collision_distance**2
+    expected = (1 + e) * 4 * h**2 / (0.5 + h**2) if touching else 0.0
+    np.testing.assert_allclose(out[4], [0.0, expected, 0.0], rtol=1e-14, atol=1e-15)
+    assert touching == (wall_collision_distance == 0.8 and h == 0.3)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_drop_does_not_slip_through_the_holes_of_a_wall(dim):
     """A lone particle falling at 1.15 m/s onto the floor right above the centre of a
     square of wall particles (3D; between two in 2D) stays above the floor's wall
-    layer over 20 ms with the wall contact distance 0.8 l0 (> l0 / sqrt(2)); at
-    0.5 l0 (the fluid-fluid distance) it passes below the 3D wall layer into the ghosts."""
+    layer (y = -l0/2) over 20 ms."""
     l0 = 0.005
     hi = np.array([0.1, 0.05, 0.1][:dim])
     drop = Particles(np.array([[0.05, 0.0065, 0.05][:dim]]), np.array([FLUID], np.int8),
                      v=np.array([[0.0, -1.15, 0.0][:dim]]))
     parts = Particles.concatenate(box_tank(np.zeros(dim), hi, l0), drop)
-    solver = MPSSolver(parts, MPSParams(l0=l0, dim=dim, wall_collision_distance=wall_collision_distance))
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=dim))
     lowest = np.inf
     for _ in range(200):
         solver.step(1e-4)
         lowest = min(lowest, solver.particles.x[-1, 1])
-    assert (lowest < -l0 / 2) == through
+    assert lowest > -l0 / 2
 
 
 def floor_pressure(state, floor, l0):
