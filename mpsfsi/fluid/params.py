@@ -14,7 +14,7 @@ def _fail(name: str, value, why: str):
 
 GRADIENTS = ("paper", "pmin")
 WALL_PRESSURES = ("mirror", "ppe")
-WALL_SOURCES = ("all", "fluid")
+WALL_SOURCES = ("all", "none")
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,16 @@ class MPSParams:
         wall) and get their pressure by interpolation afterwards; 'ppe': wall
         particles are PPE unknowns (Section 2.1.6; their Laplacian stencil of radius
         4.01 l0 is cut off beyond the two ghost layers, which biases the pressure).
-    wall_source : {'all', 'fluid'}
-        Source of Eq 8 at the wall rows of the PPE. 'all': as at fluid rows
-        (divergence over every PPE neighbour, number-density term against n0). 'fluid':
-        divergence over the fluid neighbours only and no number-density term, so that
-        walls moving past each other (a gate's free end over the floor) or a body's
-        edge, whose wall particles have a number density off n0 with no water
-        compressed, get no pressure ~ gamma / dt^2 from it.
+    wall_source : {'all', 'none'}
+        Source of Eq 8 at the wall rows of the PPE. 'all': as at fluid rows. 'none':
+        no source; a wall particle's pressure is the discrete harmonic extension of its
+        neighbours' (the fluid rows still feel the walls through their divergence and
+        the ghosts' Neumann condition). At a wall row the divergence model sums over a
+        one-sided stencil: where water flows around a body's edge (a gate's free end
+        over the floor) it is O(1) for a divergence-free flow, the projection never
+        removes it, and times rho / dt it becomes a suction ~ 1 / dt; the number-density
+        term likewise turns the density of wall particles sliding past each other into
+        a pressure ~ gamma / dt^2.
     amg_reuse : int
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
         rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).

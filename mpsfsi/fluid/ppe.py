@@ -72,7 +72,8 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     return sp.csr_matrix((data, indices, indptr), shape=(m, m))
 
 
-def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, fluid, rho_dt: float) -> np.ndarray:
+def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, fluid, rho_dt: float,
+              wall_u=None) -> np.ndarray:
     """Right-hand side of the ghost (Neumann) mirrors, Pa/m2, shape (m,); see ``ppe_kernels.ghost_source``.
 
     Parameters as in :func:`assemble`, plus the predicted velocities ``u`` (shape (n, D),
@@ -88,6 +89,8 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
         Fluid flags.
     rho_dt : float, kg/m3/s
         rho / dt.
+    wall_u : ndarray, shape (D,), m/s, optional
+        Velocity whose head gives the wall rows' mirrors (default 0: p_j = p_i).
 
     Returns
     -------
@@ -95,7 +98,8 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
         The ghost mirrors' part of the PPE right-hand side, one entry per row.
     """
     out = np.empty(len(rows))
-    pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out)
+    wall_u = np.zeros(x.shape[1]) if wall_u is None else np.asarray(wall_u, dtype=float)
+    pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out)
     return rho_dt * out
 
 

@@ -122,16 +122,17 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
 
 
 @njit
-def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out):
+def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out):
     """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
 
     The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the fluid rows
     off the free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that
     the mirror pressure contributes, moved to the right-hand side of -<lap p> (so it
-    is added to the PPE right-hand side with the sign shown). A wall row's mirrors
-    are p_j = p_i: the condition holds between fluid and wall, and a wall beside
+    is added to the PPE right-hand side with the sign shown). A wall row's sum is
+    coef sum_j W(r_ij) wall_u.(r_j - r_i), the same for every wall: a wall beside
     the ghosts of another, moving wall (a floor under a gate) must not feel their
-    relative motion.
+    relative motion. wall_u = 0 makes a wall row's mirrors p_j = p_i, wall_u = g dt
+    hydrostatic, p_j = p_i + rho g.(r_j - r_i).
 
     Parameters
     ----------
@@ -143,13 +144,15 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out):
         Fluid particles.
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
+    wall_u : ndarray, shape (D,), m/s
+        Velocity whose head gives a wall row's mirrors.
     out : ndarray, shape (m,), 1/s, out
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
         i = rows[k]
         acc = 0.0
-        if fluid[i] and not surface[i]:
+        if not surface[i]:
             for s in range(cnt[i]):
                 j = nbr[i, s]
                 if row_of[j] >= 0:
@@ -159,6 +162,9 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, out):
                 for d in range(dim):
                     t = x[j, d] - x[i, d]
                     r2 += t * t
-                    head += (u[i, d] - u[j, d]) * t
+                    if fluid[i]:
+                        head += (u[i, d] - u[j, d]) * t
+                    else:
+                        head += wall_u[d] * t
                 acc += weight(np.sqrt(r2), re) * head
         out[k] = coef * acc

@@ -339,25 +339,21 @@ class MPSSolver:
         ppe_surface[dry] = True
         surf = ppe_surface[m]
         inner = m[~surf]
-        # Eq 8; with wall_source = 'fluid' a wall row measures the fluid only: its divergence
-        # sums over fluid neighbours (a gate's wall particles sliding over the floor's compress
-        # no water) and it has no number-density term (a wall particle's number density also
-        # changes as bodies move past each other or at a body's edge, with no water compressed)
+        # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
+        # mirrors p_j = p_i) or no source (wall_source = 'none': a wall particle's pressure is
+        # then the discrete harmonic extension of its neighbours', hydrostatic ghost mirrors)
         fluid = self._kind == FLUID
+        sourced = inner if P.wall_source == "all" else inner[fluid[inner]]
         div = np.zeros(len(x))
-        if P.wall_source == "fluid":
-            ok.divergence(x, v, nbr, cnt, inner[fluid[inner]], self._member, re_grad, coef_grad, div)
-            ok.divergence(x, v, nbr, cnt, inner[~fluid[inner]], fluid, re_grad, coef_grad, div)
-        else:
-            ok.divergence(x, v, nbr, cnt, inner, self._member, re_grad, coef_grad, div)
-        gamma = P.gamma
+        ok.divergence(x, v, nbr, cnt, sourced, self._member, re_grad, coef_grad, div)
         compression = (self._density[m] - self.grad.n0) / self.grad.n0
-        if P.wall_source == "fluid":
+        if P.wall_source == "none":
             compression[~fluid[m]] = 0.0
-        source = (1 - gamma) * rho / dt * div[m] - gamma * rho / dt**2 * compression
+        source = (1 - P.gamma) * rho / dt * div[m] - P.gamma * rho / dt**2 * compression
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
-        b = ppe.ghost_rhs(*args, v, fluid, rho / dt) - source
+        wall_u = g * dt if P.wall_source == "none" else None
+        b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
         b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)

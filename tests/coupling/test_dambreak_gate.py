@@ -45,18 +45,22 @@ def test_thin_gate_is_sealed_by_three_layers(model):
 
 
 def test_closed_gate_carries_the_hydrostatic_load(model):
-    """Gate held still: after 40 steps the fluid's force on the wetted face equals
-    rho g W int_0^0.08 (H - y) dy = 7.848 N within 1 % (measured +0.5 %)."""
+    """Gate held still: the fluid's force on the wetted face, averaged over steps 11-100
+    (the settling column's force swings by about 1 % from step to step), equals
+    rho g W int_0^0.08 (H - y) dy = 7.848 N within 1 % (measured -0.74 % with the case's
+    wall_source = 'none', +0.35 % with 'all')."""
     f, css, itf = model.fluid, _Coupled(model), model.interfaces["gate"]
     p = params()
     x, v = css.interface_state()
-    for _ in range(40):
+    forces = []
+    for step in range(1, 101):
         f.set_moving(x[:, :2], v[:, :2])
         f.step(1e-4)
-    force = itf.total_force(css.wall_pressures()["gate"])[0]
+        if step > 10:
+            forces.append(itf.total_force(css.wall_pressures()["gate"])[0])
     top, H = 16 * p["l0"], p["water_height"]
     exact = 1000.0 * G * p["width"] * (H * top - 0.5 * top**2)
-    assert force == pytest.approx(exact, rel=0.01)
+    assert np.mean(forces) == pytest.approx(exact, rel=0.01)
 
 
 def test_leak_probe_counts_only_water_behind_the_gate(model):
