@@ -99,6 +99,7 @@ def cmd_run(args) -> int:
         For a negative ``--checkpoint-every``, an unknown case, preset or parameter, a
         bad ``--set``, an unwritable ``--out`` or a ``--resume`` that cannot be resumed.
     """
+    from mpsfsi.errors import DivergenceError
     from mpsfsi.io.summary import write_probes, write_summary
     from mpsfsi.runner import simulate
 
@@ -122,6 +123,12 @@ def cmd_run(args) -> int:
                           meta={"case": name, "preset": preset, "params": params})
     except KeyboardInterrupt:
         return _interrupted(out)
+    except (DivergenceError, ValueError) as err:
+        partial = getattr(err, "partial", None)
+        if partial is not None and len(partial.t):
+            write_probes(out, partial)
+            err.args = (f"{err} (the samples up to t = {partial.t[-1]:.6g} s are in {out / 'probes.csv'})",)
+        raise
     metrics = module.metrics(result, params)
     write_summary(out, name, preset, params, result, metrics)
     write_probes(out, result)

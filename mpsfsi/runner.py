@@ -311,7 +311,9 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         When a solve fails or a field becomes non-finite (the message names the step).
     ValueError
         When the fluid's CFL limit is below a coupled scene's fixed time step, or
-        ``resume`` has no checkpoint or one of another scene.
+        ``resume`` has no checkpoint or one of another scene. Either error raised by
+        the time loop carries the samples recorded before it as ``err.partial``, a
+        :class:`Result`.
     Interrupted
         On Ctrl-C during the time loop of a run with ``out``.
     """
@@ -335,10 +337,20 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
             from mpsfsi.io.checkpoint import clear_checkpoints
 
             clear_checkpoints(out)
-        with run.interruptible(), _blas_threads(model):
-            steps = loop(run, progress)
+        try:
+            with run.interruptible(), _blas_threads(model):
+                steps = loop(run, progress)
+        except (DivergenceError, ValueError) as err:
+            # the samples recorded before the failure, for the caller to keep
+            err.partial = _result(scene, model, rec, run.wall_before + time.perf_counter() - t0, run.position)
+            raise
         run.checkpoint()
         wall_before = run.wall_before
+    return _result(scene, model, rec, wall_before + time.perf_counter() - t0, steps)
+
+
+def _result(scene: Scene, model: Model, rec: _Recorder, wall_time: float, steps: int) -> Result:
+    """The :class:`Result` of the samples ``rec`` holds."""
     timings = {name: dict(s.timings) for name, s in model.structures.items()}
     if model.fluid is not None:
         timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
@@ -347,7 +359,7 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max()),
                                "stalled_steps": len(model.coupling_record.stalled)}
     return Result(scene, model, np.array([r["t"] for r in rec.rows]), rec.columns(lambda k: not is_energy(k)),
-                  rec.columns(is_energy), wall_before + time.perf_counter() - t0, steps, timings)
+                  rec.columns(is_energy), wall_time, steps, timings)
 
 
 class _Sampler:

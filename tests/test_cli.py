@@ -2,6 +2,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from mpsfsi.cli import main
@@ -69,3 +70,19 @@ def test_divergence_is_reported_with_exit_code_3(tmp_path, capsys, monkeypatch):
     assert main(["run", "plate-static", "--out", str(tmp_path / "x"), "--no-progress"]) == 3
     err = capsys.readouterr().err
     assert "diverged" in err and "load step 1" in err
+
+
+def test_a_run_that_diverges_keeps_its_samples(tmp_path, capsys):
+    """The staggered (CSS) 2D gate stops at the added-mass instability at cycle 3: the
+    samples of cycles 0-2 (every 1e-4 s) are in probes.csv and the message says where."""
+    from mpsfsi.io.summary import read_probes
+
+    out = tmp_path / "css"
+    argv = ["run", "dambreak-gate", "--preset", "coarse-2d", "--set", "scheme=css", "--set", "t_end=0.005",
+            "--set", "output_interval=1e-4", "--out", str(out), "--no-progress"]
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert "added-mass instability" in err and "probes.csv" in err
+    t, probes, _ = read_probes(out / "probes.csv")
+    np.testing.assert_allclose(t, [0.0, 1e-4, 2e-4], atol=1e-12)
+    assert np.all(np.isfinite(probes["C_ux"])) and probes["C_ux"][0] == 0.0
