@@ -224,14 +224,20 @@ class _Coupled:
     def wall_pressures(self) -> dict[str, np.ndarray]:
         """Pressure of each body's wall-layer particles at their host facet point, Pa.
 
-        The PPE's pressure, before negative values are clamped (a suction holds a
-        wall back as a pressure pushes it).
+        The PPE's pressure, before negative values are clamped; with
+        ``Coupling.clamp_load`` clamped at zero as the fluid clamps it
+        (``MPSParams.clamp_negative_pressure``), so that the body feels the pressure
+        the fluid feels: a suction the fluid does not feel is not projected, grows as
+        1 / dt where water separates from a body, and pulls the body alone.
 
         The wall particle sits l0/2 behind the facet; the normal pressure gradient at
         a wall is rho g . n (Neumann condition of the PPE at rest), so the facet
         value is p_wall + (l0/2) rho g . n.
         """
-        p_all = self.model.fluid.ppe_pressure[self.moving_ids]
+        f = self.model.fluid
+        p_all = f.ppe_pressure[self.moving_ids]
+        if self.model.scene.coupling.clamp_load and f.params.clamp_negative_pressure:
+            p_all = np.maximum(p_all, 0.0)
         out = {}
         for name, itf in self.model.interfaces.items():
             sl = self.model.moving_slices[name]
@@ -615,7 +621,8 @@ STALL = 5
 coupled step has stalled."""
 
 
-def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, restart: bool = False) -> int:
+def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, restart: bool = False,
+                 aitken: bool = False) -> int:
     """One strongly coupled step: repeat fluid then structure from the state at t_n until
     the structure's displacement converges, the guess updated by Aitken relaxation or
     IQN-ILS (``scene.coupling.scheme``). Returns the number of iterations.
@@ -628,8 +635,12 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     lowest for ``STALL`` iterations, or is still above tol at ``max_iterations``, is
     accepted if |r| <= stall_tol * s (the fluid's discrete switches, free surface and
     collisions, can keep it from falling further) and recorded in
-    ``model.coupling_record.stalled``. An IQN-ILS step that fails to converge is repeated
-    once from t_n (``restart``) without the earlier steps' differences.
+    ``model.coupling_record.stalled``. An IQN-ILS step whose residual stalls above that,
+    or that fails to converge, is repeated once from t_n (``restart``) without the
+    earlier steps' differences, and then with
+    Aitken's relaxation (``aitken``): where the load is not smooth in the displacement
+    (a suction clamped to zero as the free end moves off, at the first steps from rest)
+    the quasi-Newton fit cycles and the relaxation does not.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
@@ -646,7 +657,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     guess = np.concatenate([bodies[n].u + dt * bodies[n].v for n in names])  # explicit predictor
     x0, _ = css.interface_state()
     omega, r_prev = cfg.relaxation, None
-    qn = run.quasi_newton if cfg.scheme == "iqn-ils" else None
+    qn = run.quasi_newton if cfg.scheme == "iqn-ils" and not aitken else None
     if qn is not None:
         qn.start()
 
@@ -701,6 +712,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             model.coupling_record.scale = max(model.coupling_record.scale, step)
             return it
         if qn is not None:
+            if it - best[1] >= STALL:
+                break  # the quasi-Newton fit has stopped improving: start again (below)
             new = qn.next_guess(guess, out)
             guess = new if new is not None else guess + omega * r
             continue
@@ -714,7 +727,10 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
         # more from t_n with this step's own iterations only
         qn.old = []
         back_to_t_n()
-        return cfg.max_iterations + _strong_step(run, css, dt, loads, cycle, restart=True)
+        return it + _strong_step(run, css, dt, loads, cycle, restart=True)
+    if qn is not None:
+        back_to_t_n()
+        return it + _strong_step(run, css, dt, loads, cycle, aitken=True)
     raise DivergenceError(f"strong coupling did not converge in {cfg.max_iterations} iterations at step {cycle} "
                           f"(|r| / s = {norm / scale:.2e} > tol = {cfg.tol:g}); raise max_iterations or lower dt")
 

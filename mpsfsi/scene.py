@@ -470,6 +470,13 @@ class Coupling:
     filter : float in [0, 1)
         IQN-ILS drops a difference column whose part independent of the newer ones
         is below ``filter`` times its norm (QR filtering).
+    clamp_load : bool
+        Load the bodies with the interface pressure clamped at zero where the fluid
+        clamps its own (``MPSParams.clamp_negative_pressure``), instead of the PPE's
+        pressure with its suction (see ``runner._Coupled.wall_pressures``). The load is
+        then not smooth where a suction switches on and off: IQN-ILS falls back to
+        Aitken's relaxation at such steps, and a staggered (CSS) run is no longer
+        stopped by the added-mass check there.
     stall_tol : float
         A step whose residual stopped falling (5 iterations without falling 10 %
         below its lowest) or is above tol at ``max_iterations`` is accepted when
@@ -491,6 +498,7 @@ class Coupling:
     reuse: int = 8
     filter: float = 0.1
     stall_tol: float = 0.25
+    clamp_load: bool = False
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
@@ -498,6 +506,8 @@ class Coupling:
         _one_of("coupling.mode", self.mode, ("fluid-substeps", "structure-substeps"))
         _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
         _one_of("coupling.scheme", self.scheme, ("css", "aitken", "iqn-ils"))
+        if not isinstance(self.clamp_load, bool):
+            _fail("coupling.clamp_load", self.clamp_load, "must be true or false")
         if self.scheme != "css" and self.k != 1:
             _fail("coupling.k", self.k, f"strong coupling ({self.scheme!r}) sub-iterates whole steps: use k = 1")
         if not isinstance(self.reuse, int) or self.reuse < 0:

@@ -139,11 +139,7 @@ class MPSSolver:
 
     @property
     def ppe_pressure(self) -> np.ndarray:
-        """Pressure of the last PPE solve before negative values were clamped, Pa, original order.
-
-        A wall's load: clamping a suction on a moving wall would make the fluid's
-        response to the wall's motion one-sided.
-        """
+        """Pressure of the last PPE solve before negative values were clamped, Pa, original order."""
         return self._original(self._p_ppe)
 
     def set_moving(self, x, v) -> None:
