@@ -116,3 +116,14 @@ def test_water_at_rest_on_an_elastic_floor_for_a_second():
     _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse", {"t_end": 1.0}, progress=False)
     assert m["energy_drift"].value < 0.01
     assert abs(m["plate_force"].rel_error) < 0.01
+
+
+def test_a_clamped_load_runs_through_the_aitken_fallback():
+    """With the load clamped as the fluid clamps its pressure, the first steps from rest
+    are not smooth (any free-end motion above about 1e-6 m turns the whole load into a
+    clamped suction): IQN-ILS cycles, the step is repeated with Aitken's relaxation, and
+    the gate opens without a DivergenceError."""
+    result = gate(t_end=0.001, clamp_load=True)
+    ux = result.probes["C_ux"]
+    assert np.all(np.isfinite(ux)) and ux[-1] > 0
+    assert result.timings["coupling"]["iterations_max"] > 5   # IQN-ILS alone stops at step 1
