@@ -55,10 +55,11 @@ class MPSParams:
         particles are PPE unknowns (Section 2.1.6; their Laplacian stencil of radius
         4.01 l0 is cut off beyond the two ghost layers, which biases the pressure).
     wall_source : {'all', 'none'}
-        Source of Eq 8 at the wall rows of the PPE. 'all': as at fluid rows. 'none':
-        no source; a wall particle's pressure is the discrete harmonic extension of its
-        neighbours' (the fluid rows still feel the walls through their divergence and
-        the ghosts' Neumann condition). At a wall row the divergence model sums over a
+        Source of Eq 8 at the wall rows of the PPE. 'all': as at fluid rows (ghost
+        mirrors p_j = p_i). 'none': no source; a wall particle's pressure is the
+        discrete harmonic extension of its neighbours', with hydrostatic ghost mirrors
+        p_j = p_i + rho g.(r_j - r_i) (the fluid rows still feel the walls through
+        their divergence and the ghosts' Neumann condition). At a wall row the divergence model sums over a
         one-sided stencil: where water flows around a body's edge (a gate's free end
         over the floor) it is O(1) for a divergence-free flow, the projection never
         removes it, and times rho / dt it becomes a suction ~ 1 / dt; the number-density

@@ -125,8 +125,8 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
 def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out):
     """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
 
-    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the fluid rows
-    off the free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that
+    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the rows off the
+    free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that
     the mirror pressure contributes, moved to the right-hand side of -<lap p> (so it
     is added to the PPE right-hand side with the sign shown). A wall row's sum is
     coef sum_j W(r_ij) wall_u.(r_j - r_i), the same for every wall: a wall beside
@@ -153,6 +153,7 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u,
         i = rows[k]
         acc = 0.0
         if not surface[i]:
+            fluid_row = fluid[i]
             for s in range(cnt[i]):
                 j = nbr[i, s]
                 if row_of[j] >= 0:
@@ -162,9 +163,6 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u,
                 for d in range(dim):
                     t = x[j, d] - x[i, d]
                     r2 += t * t
-                    if fluid[i]:
-                        head += (u[i, d] - u[j, d]) * t
-                    else:
-                        head += wall_u[d] * t
+                    head += ((u[i, d] - u[j, d]) if fluid_row else wall_u[d]) * t
                 acc += weight(np.sqrt(r2), re) * head
         out[k] = coef * acc
