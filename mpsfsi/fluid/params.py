@@ -59,12 +59,12 @@ class MPSParams:
         mirrors p_j = p_i). 'none': no source; a wall particle's pressure is the
         discrete harmonic extension of its neighbours', with hydrostatic ghost mirrors
         p_j = p_i + rho g.(r_j - r_i) (the fluid rows still feel the walls through
-        their divergence and the ghosts' Neumann condition). At a wall row the divergence model sums over a
-        one-sided stencil: where water flows around a body's edge (a gate's free end
-        over the floor) it is O(1) for a divergence-free flow, the projection never
-        removes it, and times rho / dt it becomes a suction ~ 1 / dt; the number-density
-        term likewise turns the density of wall particles sliding past each other into
-        a pressure ~ gamma / dt^2.
+        their divergence and the ghosts' Neumann condition). At a wall row the
+        divergence model sums over a one-sided stencil: where water flows around a
+        body's edge (a gate's free end over the floor) it is O(1) for a
+        divergence-free flow, the projection never removes it, and times rho / dt it
+        becomes a suction ~ 1 / dt; the number-density term likewise turns the density
+        of wall particles sliding past each other into a pressure ~ gamma / dt^2.
     amg_reuse : int
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
         rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).
