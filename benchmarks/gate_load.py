@@ -2,11 +2,13 @@
 pressure at the gate's wall particles, and the free end's motion, for one time step
 (asserts nothing). A diagnostic of the open time-step dependence of ``dambreak-gate``.
 
-Every 2 ms it prints the mean over that window of mean(p_wall) / mean(rho g (H - y_wall))
-at the last coupling iteration of each step, H = 0.14 m, and u_x at C.
+Every 2 ms (``--every``) it prints the mean over that window of mean(p_wall) /
+mean(rho g (H - y_wall)) at the last coupling iteration of each step, H = 0.14 m, the
+mean pressure of the free end's wall particle (the lowest, Pa) and u_x at C.
 
     python benchmarks/gate_load.py --dt 1e-4
     python benchmarks/gate_load.py --dt 5e-5 --t-end 0.03
+    python benchmarks/gate_load.py --dt 1e-4 --t-end 0.12 --every 0.01
 """
 import argparse
 
@@ -31,18 +33,19 @@ def main():
         out = wall_pressures(coupled)
         itf = coupled.model.interfaces["gate"]
         y = itf.positions()[itf.wall][:, 1]
-        samples[coupled.model.fluid.time] = out["gate"].mean() / np.mean(RHO * G * (0.14 - y))
+        samples[coupled.model.fluid.time] = (out["gate"].mean() / np.mean(RHO * G * (0.14 - y)),
+                                             out["gate"][np.argmin(y)])
         return out
 
     runner._Coupled.wall_pressures = recorded
     scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", dt=args.dt, t_end=args.t_end)
     result = mpsfsi.simulate(scene, progress=False)
-    s = np.array(sorted(samples.items()))
+    s = np.array([(t, *v) for t, v in sorted(samples.items())])
     for t0 in np.arange(0.0, args.t_end - 1e-12, args.every):
         window = (s[:, 0] >= t0) & (s[:, 0] < t0 + args.every)
         i = np.argmin(np.abs(result.t - (t0 + args.every)))
         print(f"t {1e3 * t0:5.1f}-{1e3 * (t0 + args.every):5.1f} ms  load / hydrostatic {s[window, 1].mean():.3f}  "
-              f"u_x(C) {1e3 * result.probes['C_ux'][i]:7.3f} mm")
+              f"free end {s[window, 2].mean():8.1f} Pa  u_x(C) {1e3 * result.probes['C_ux'][i]:7.3f} mm")
 
 
 if __name__ == "__main__":

@@ -637,10 +637,10 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     collisions, can keep it from falling further) and recorded in
     ``model.coupling_record.stalled``. An IQN-ILS step whose residual stalls above that,
     or that fails to converge, is repeated once from t_n (``restart``) without the
-    earlier steps' differences, and then with
-    Aitken's relaxation (``aitken``): where the load is not smooth in the displacement
-    (a suction clamped to zero as the free end moves off, at the first steps from rest)
-    the quasi-Newton fit cycles and the relaxation does not.
+    earlier steps' differences, and then with Aitken's relaxation (``aitken``): where
+    the load is not smooth in the displacement (a suction clamped to zero as the free
+    end moves off, at the first steps from rest) the quasi-Newton fit cycles and the
+    relaxation does not.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
