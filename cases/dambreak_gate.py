@@ -38,7 +38,7 @@ _BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, mode="fluid-substeps", sc
              gate_length=0.079, thickness=0.004, gap=0.001, rho_gate=1100.0, E=10e6, nu=0.3,
              element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
              rho_water=1000.0, nu_water=1e-6, courant=0.2, re_lap=3.1, gradient="pmin", gamma=0.01,
-             wall_source="none", clamp_load=False,
+             wall_source="none", clamp_load=False, cavitation=False, freeze=False,
              output_interval=0.002, frame_interval=0.02, layout="full")
 PRESETS = {
     "coarse-2d": dict(_BASE, dim=2),
@@ -109,7 +109,7 @@ def scene(p: dict) -> Scene:
     lo = (0.0, 0.0, 0.0)[:dim]
     params = MPSParams(l0=l0, dim=dim, rho=p["rho_water"], nu=p["nu_water"], courant=p["courant"],
                        dt_max=p["dt"], re_lap=p["re_lap"], gradient=p["gradient"], gamma=p["gamma"],
-                       wall_source=p["wall_source"])
+                       wall_source=p["wall_source"], cavitation=p["cavitation"])
     tank = Tank(lo, (p["tank_length"], p["tank_height"], W)[:dim])
     x0 = p["water_length"]
     top = p["gap"] + p["gate_length"]
@@ -124,7 +124,7 @@ def scene(p: dict) -> Scene:
         probes += tuple(SectionProbe(f"section_{n}", "gate", pt[2]) for n, pt in points.items())
     return Scene(bodies=(gate_body(p),), fluid=fluid, probes=probes,
                  coupling=Coupling(k=p["k"], mode=p["mode"], transfer=p["transfer"], scheme=p["scheme"],
-                                   clamp_load=p["clamp_load"]),
+                                   clamp_load=p["clamp_load"], freeze=p["freeze"]),
                  dt=p["dt"], t_end=p["t_end"], output_interval=p["output_interval"],
                  frame_interval=p["frame_interval"])
 

@@ -683,11 +683,14 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             for k in fields:
                 setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
 
+    f.frozen = None
     for it in range(1, cfg.max_iterations + 1):
         if it > 1:
             back_to_t_n()
         try:
             out = iterate(guess)
+            if cfg.freeze and f.frozen is None:
+                f.frozen = f.switches
         except (DivergenceError, ValueError):
             # a guess far off the converged one can load the structure or squeeze the fluid
             # beyond what a step survives: go half way back to the last guess that did
@@ -705,6 +708,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             best = (norm, it)
         stalled = (it - best[1] >= STALL or it == cfg.max_iterations) and norm <= cfg.stall_tol * scale
         if norm <= cfg.tol * scale or stalled:
+            f.frozen = None
             if qn is not None:
                 qn.finish()
             if stalled:
@@ -722,6 +726,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             omega = -omega * float(r_prev @ dr) / max(float(dr @ dr), 1e-300)
         r_prev = r
         guess = guess + omega * r
+    f.frozen = None
     if qn is not None and qn.old and not restart:
         # the earlier steps' differences can mislead where the flow changes abruptly: once
         # more from t_n with this step's own iterations only

@@ -477,6 +477,11 @@ class Coupling:
         then not smooth where a suction switches on and off: IQN-ILS falls back to
         Aitken's relaxation at such steps, and a staggered (CSS) run is no longer
         stopped by the added-mass check there.
+    freeze : bool
+        Strong coupling: the fluid's discrete decisions in the PPE (free-surface rows,
+        dry wall particles, cavitating rows) are those of the step's first iteration
+        in every later one (``MPSSolver.frozen``), so that the fluid's response to the
+        structure's guess is smooth and the iteration does not cycle between them.
     stall_tol : float
         A step whose residual stopped falling (5 iterations without falling 10 %
         below its lowest) or is above tol at ``max_iterations`` is accepted when
@@ -499,6 +504,7 @@ class Coupling:
     filter: float = 0.1
     stall_tol: float = 0.25
     clamp_load: bool = False
+    freeze: bool = False
 
     def __post_init__(self):
         if not isinstance(self.k, int) or self.k < 1:
@@ -506,8 +512,9 @@ class Coupling:
         _one_of("coupling.mode", self.mode, ("fluid-substeps", "structure-substeps"))
         _one_of("coupling.transfer", self.transfer, ("shape", "kernel"))
         _one_of("coupling.scheme", self.scheme, ("css", "aitken", "iqn-ils"))
-        if not isinstance(self.clamp_load, bool):
-            _fail("coupling.clamp_load", self.clamp_load, "must be true or false")
+        for name in ("clamp_load", "freeze"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(f"coupling.{name}", getattr(self, name), "must be true or false")
         if self.scheme != "css" and self.k != 1:
             _fail("coupling.k", self.k, f"strong coupling ({self.scheme!r}) sub-iterates whole steps: use k = 1")
         if not isinstance(self.reuse, int) or self.reuse < 0:

@@ -72,6 +72,12 @@ class MPSParams:
         Eq 4 as printed (p_j + p_i) or the p_j - p_min,i variant.
     clamp_negative_pressure : bool
         Set negative PPE pressures to zero before the gradient (Koshizuka's MPS code).
+    cavitation : bool
+        Water cannot hold tension: the PPE is solved as the linear complementarity
+        problem p >= 0, A p - b >= 0, p (A p - b) = 0 (``ppe.PPESolver.solve_nonnegative``):
+        a row in tension becomes a p = 0 row, like a free-surface row. Unlike the clamp,
+        the pressure the gradient uses then solves the PPE, and where the water separates
+        from a wall the wall feels no suction.
     compressibility : float, 1/Pa
         Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
         the matrix is positive definite also without a free surface (water: 4.5e-10).
@@ -111,6 +117,7 @@ class MPSParams:
     amg_reuse: int = 20
     gradient: str = "paper"
     clamp_negative_pressure: bool = True
+    cavitation: bool = False
     compressibility: float = 4.5e-10
     collision: bool = True
     collision_distance: float = 0.5
@@ -154,6 +161,9 @@ class MPSParams:
             _fail("wall_source", self.wall_source, f"must be one of {', '.join(WALL_SOURCES)}")
         if self.gradient not in GRADIENTS:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
+        for name in ("clamp_negative_pressure", "cavitation", "collision"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(name, getattr(self, name), "must be True or False")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
             _fail("compressibility", self.compressibility, "must be a finite number >= 0")
         for name in ("collision_distance", "wall_collision_distance"):

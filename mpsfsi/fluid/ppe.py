@@ -246,6 +246,60 @@ class PPESolver:
         # the true residual may exceed the recursive one the Krylov method stopped on by rounding
         return PPEResult(p, iterations, residual, info == 0 and residual <= 2 * self.tol, rebuilt)
 
+    MAX_PASSES = 30
+    """Most active-set passes of :meth:`solve_nonnegative`."""
+
+    def solve_nonnegative(self, A: sp.csr_matrix, b: np.ndarray, free: np.ndarray, diag_surface: float,
+                          x0: np.ndarray | None = None, ids: np.ndarray | None = None):
+        """Solve the linear complementarity problem p >= 0, w = A p - b >= 0, p w = 0 on the rows ``free``.
+
+        Water that cannot hold tension: the rows in tension (p = 0, w > 0) are found by
+        the primal-dual active-set method (Hintermueller, Ito & Kunisch 2003; finite and
+        monotone for the M-matrix of Eq 6): a free row whose pressure comes out negative
+        becomes a p = 0 row of the next pass (its row and column of A replaced by
+        ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface),
+        and a p = 0 row whose equation asks for a positive pressure (w < 0) is freed
+        again, until the set settles (at most ``MAX_PASSES`` passes) or within the
+        solver's tolerance.
+
+        Parameters
+        ----------
+        A, b, x0, ids
+            As for :meth:`solve`: the PPE with its free-surface rows.
+        free : ndarray, shape (m,), bool
+            The rows that may cavitate (those off the free surface).
+        diag_surface : float
+            Diagonal of a p = 0 row of A.
+
+        Returns
+        -------
+        result : PPEResult
+            Of the last pass, with the Krylov iterations of all passes.
+        tension : ndarray, shape (m,), bool
+            The rows in tension (p = 0).
+        passes : int
+        """
+        tension = np.zeros(len(b), bool)
+        x0 = np.zeros(len(b)) if x0 is None else x0
+        iterations, rebuilt = 0, False
+        for passes in range(1, self.MAX_PASSES + 1):
+            keep = (~tension).astype(float)
+            At = A
+            if tension.any():
+                D = sp.diags(keep)
+                At = (D @ A @ D + sp.diags(tension * diag_surface)).tocsr()
+            result = self.solve(At, b * keep, x0 * keep, ids)
+            iterations, rebuilt = iterations + result.iterations, rebuilt or result.rebuilt
+            if not result.converged:
+                break
+            p, w = result.p, A @ result.p - b
+            p_tol, w_tol = self.tol * np.abs(p).max(initial=0.0), self.tol * np.abs(b).max(initial=0.0)
+            new = free & np.where(tension, w > -w_tol, p < -p_tol)
+            if np.array_equal(new, tension):
+                break
+            tension, x0 = new, p
+        return (PPEResult(result.p, iterations, result.residual, result.converged, rebuilt), tension, passes)
+
 
 def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-8,
           maxiter: int = 1000, x0: np.ndarray | None = None) -> PPEResult:

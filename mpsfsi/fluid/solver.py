@@ -63,7 +63,17 @@ class MPSSolver:
     grad, lap : LatticeConstants
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None
-        Matrix and right-hand side of the last PPE, for diagnostics and benchmarks.
+        Matrix and right-hand side of the last PPE solve, for diagnostics and benchmarks
+        (rows: :attr:`ppe_rows`).
+    switches : (ndarray, ndarray) or None
+        The discrete decisions of the last PPE, shape (n,) bool each, original order:
+        the dry wall particles and the p = 0 rows (free surface, dry walls and, with
+        ``params.cavitation``, the rows in tension).
+    frozen : (ndarray, ndarray) or None
+        When set (to a ``switches`` of an earlier step), the PPE takes these decisions
+        instead of making its own: a strongly coupled step sets them from its first
+        iteration, so that the fluid's response to the structure's guess is smooth over
+        the iterations (no free-surface flag or cavitating row switching back and forth).
     """
 
     def __init__(self, particles: Particles, params: MPSParams, gravity=None, domain=None):
@@ -100,6 +110,8 @@ class MPSSolver:
         self.time = 0.0
         self.n_steps = 0
         self.ppe_system = None
+        self.switches = None
+        self.frozen = None
         self._x = particles.x.copy()
         self._v = particles.v.copy()
         self._p = particles.p.copy()
@@ -141,6 +153,11 @@ class MPSSolver:
     def ppe_pressure(self) -> np.ndarray:
         """Pressure of the last PPE solve before negative values were clamped, Pa, original order."""
         return self._original(self._p_ppe)
+
+    @property
+    def ppe_rows(self) -> np.ndarray:
+        """Particle (original index) of each row of :attr:`ppe_system`, shape (m,)."""
+        return self._order[self._members]
 
     def set_moving(self, x, v) -> None:
         """Prescribe moving-boundary particles (kinds MOVING, MOVING_GHOST).
@@ -254,7 +271,8 @@ class MPSSolver:
         Returns
         -------
         info : dict
-            ``dt`` (s), ``ppe_iterations``, ``ppe_residual``, ``unknowns`` (PPE rows off the free surface),
+            ``dt`` (s), ``ppe_iterations``, ``ppe_passes`` (PPE solves: more than 1 where rows
+            cavitate), ``ppe_residual``, ``unknowns`` (PPE rows off the free surface),
             ``amg_rebuilt`` (whether the AMG hierarchy was built this step),
             ``surface`` (free-surface particles), ``timings`` (s per phase:
             neighbours, density, ppe_assembly, ppe_solve, rest).
@@ -325,36 +343,46 @@ class MPSSolver:
         # 4. PPE (Eq 8): one row per member, p = 0 rows on the free surface, ghosts as mirrors;
         # a dry wall particle (no fluid within re_lap) is a mirror for its neighbours and p = 0
         # itself, so that pressure does not leak through a thin wall to its dry side
-        wet = np.zeros(len(x), dtype=np.bool_)
-        walls = self._members[self._kind[self._members] != FLUID]
-        ok.wetted(x, self._list.nbr, self._list.cnt, walls, self._kind == FLUID, re_lap, wet)
-        dry = walls[~wet[walls]]
+        if self.frozen is None:
+            wet = np.zeros(len(x), dtype=np.bool_)
+            walls = self._members[self._kind[self._members] != FLUID]
+            ok.wetted(x, self._list.nbr, self._list.cnt, walls, self._kind == FLUID, re_lap, wet)
+            dry = np.zeros(len(x), dtype=np.bool_)
+            dry[walls[~wet[walls]]] = True
+            ppe_surface = self._surface | dry
+        else:
+            dry, ppe_surface = (a[self._order] for a in self.frozen)
         row_of = self._row_of.copy()
         row_of[dry] = -1
-        ppe_surface = self._surface.copy()
-        ppe_surface[dry] = True
-        surf = ppe_surface[m]
-        inner = m[~surf]
         # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
         # mirrors p_j = p_i) or no source (wall_source = 'none': a wall particle's pressure is
         # then the discrete harmonic extension of its neighbours', hydrostatic ghost mirrors)
         fluid = self._kind == FLUID
-        sourced = inner if P.wall_source == "all" else inner[fluid[inner]]
+        sourced = m[~ppe_surface[m]]
+        sourced = sourced if P.wall_source == "all" else sourced[fluid[sourced]]
         div = np.zeros(len(x))
         ok.divergence(x, v, nbr, cnt, sourced, self._member, re_grad, coef_grad, div)
         compression = (self._density[m] - self.grad.n0) / self.grad.n0
         if P.wall_source == "none":
             compression[~fluid[m]] = 0.0
         source = (1 - P.gamma) * rho / dt * div[m] - P.gamma * rho / dt**2 * compression
+        wall_u = g * dt if P.wall_source == "none" else None
+        surf = ppe_surface[m]
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
-        wall_u = g * dt if P.wall_source == "none" else None
         b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
         b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
         guess = np.where(surf, 0.0, self._p[m])
-        result = self._ppe.solve(A, b, x0=guess, ids=self._order[m])
+        passes = 1
+        if P.cavitation and self.frozen is None:
+            result, tension, passes = self._ppe.solve_nonnegative(A, b, ~surf, coef_lap * self.lap.n0, guess,
+                                                                  self._order[m])
+            ppe_surface[m[tension]] = True
+            surf = ppe_surface[m]
+        else:
+            result = self._ppe.solve(A, b, x0=guess, ids=self._order[m])
         if not result.converged:
             raise ppe.PPEConvergenceError(
                 f"step {self.n_steps + 1} (t = {self.time:.6g} s, dt = {dt:.3g} s): the PPE solve with "
@@ -362,6 +390,8 @@ class MPSSolver:
                 f"{result.iterations} iterations, not ppe_tol = {P.ppe_tol:g}; use ppe_solver = 'amg', raise "
                 f"ppe_maxiter = {P.ppe_maxiter} or lower the Courant number {P.courant}")
         lap_time("ppe_solve")
+        inner = m[~surf]
+        self.switches = tuple(self._original(a) for a in (dry, ppe_surface))
         p = self._p
         p[:] = 0.0
         p[inner] = result.p[~surf]
@@ -382,7 +412,7 @@ class MPSSolver:
         self._steps_since_sort += 1
         self._check(self.n_steps)
         lap_time("rest")
-        return {"dt": dt, "ppe_iterations": result.iterations, "ppe_residual": result.residual,
+        return {"dt": dt, "ppe_iterations": result.iterations, "ppe_passes": passes, "ppe_residual": result.residual,
                 "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
                 "surface": int(self._surface.sum()), "timings": timings}
 

@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.sparse.linalg as spla
 
 from mpsfsi.fluid import operator_kernels as ok
 from mpsfsi.fluid.particles import FLUID, GHOST, MOVING, MOVING_GHOST, WALL, Particles
@@ -35,6 +36,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("wall_collision_distance", 0.0, "wall_collision_distance = 0.0"),
     ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"), ("amg_reuse", 0, "amg_reuse = 0"),
     ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"), ("wall_source", "walls", "wall_source = 'walls'"),
+    ("cavitation", "yes", "cavitation = 'yes'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -244,3 +246,59 @@ def test_probes_on_a_prescribed_field():
     assert water_height(block, 0.5, l0) == 0.0
     with pytest.raises(ValueError, match="gauge"):
         water_height(block, (0.1, 0.1), l0)
+
+
+def withdrawn_piston(l0=0.02, speed=1.0):
+    """Water in a tank under a piston resting on it (l0 above the top row), pulled up at ``speed`` m/s."""
+    parts = tank_with_water(2, l0, 0.2, 0.1, 0.2)
+    piston = fluid_block((0.06, 0.1), (0.14, 0.16), l0)
+    piston.kind[:] = MOVING
+    piston.kind[piston.x[:, 1] > 0.12] = MOVING_GHOST
+    parts = Particles.concatenate(parts, piston)
+    moving = parts.indices(MOVING, MOVING_GHOST)
+    return parts, moving, np.tile([0.0, speed], (len(moving), 1))
+
+
+def test_cavitation_solves_the_complementarity_problem():
+    """Under a piston pulled off the water at 1 m/s the PPE asks for a suction of about
+    rho v l0 / dt; with ``cavitation`` the pressure solves the linear complementarity
+    problem 0 <= p, w = A p - b >= 0, p w = 0 of that PPE, and the piston feels no pull."""
+    parts, moving, v = withdrawn_piston()
+    solver = MPSSolver(parts, MPSParams(l0=0.02, dim=2, cavitation=True, clamp_negative_pressure=False))
+    solver.set_moving(parts.x[moving], v)
+    info = solver.step(1e-3)
+    A, b = solver.ppe_system                                   # the PPE before rows cavitate
+    assert spla.spsolve(A.tocsc(), b).min() < -0.5 * 1000 * 1.0 * 0.02 / 1e-3
+    q = solver.ppe_pressure[solver.ppe_rows]
+    w = A @ q - b
+    scale = np.abs(b).max()
+    assert q.min() >= 0.0 and q.max() > 0.0
+    assert w.min() >= -1e-6 * scale
+    assert np.abs(q * w).max() <= 1e-6 * scale * q.max()
+    tension = solver.switches[1] & ~solver.free_surface & ~solver.switches[0]
+    assert tension.sum() >= 4 and np.all(solver.ppe_pressure[tension] == 0.0) and info["ppe_passes"] >= 2
+    assert np.all(solver.ppe_pressure[moving] == 0.0)
+
+
+def test_frozen_switches_replace_the_solvers_own():
+    """A step with ``frozen`` set to the switches of the same step repeats it; frozen
+    switches with an extra p = 0 row put p = 0 there."""
+    parts, moving, v = withdrawn_piston(speed=0.2)
+    params = MPSParams(l0=0.02, dim=2, cavitation=True)
+    first = MPSSolver(parts, params)
+    first.set_moving(parts.x[moving], v)
+    first.step(1e-3)
+    again = MPSSolver(parts, params)
+    again.frozen = first.switches
+    again.set_moving(parts.x[moving], v)
+    again.step(1e-3)
+    np.testing.assert_allclose(again.ppe_pressure, first.ppe_pressure, rtol=0, atol=1e-6 * first.ppe_pressure.max())
+    k = int(np.argmax(first.ppe_pressure))
+    dry, dirichlet = (a.copy() for a in first.switches)
+    dirichlet[k] = True
+    third = MPSSolver(parts, params)
+    third.frozen = (dry, dirichlet)
+    third.set_moving(parts.x[moving], v)
+    third.step(1e-3)
+    assert third.ppe_pressure[k] == 0.0 and first.ppe_pressure[k] > 0.0
+    np.testing.assert_array_equal(third.switches[1], dirichlet)
