@@ -75,9 +75,11 @@ class MPSParams:
     cavitation : bool
         Water cannot hold tension: the PPE is solved as the linear complementarity
         problem p >= 0, A p - b >= 0, p (A p - b) = 0 (``ppe.PPESolver.solve_nonnegative``):
-        a row in tension becomes a p = 0 row, like a free-surface row. Unlike the clamp,
-        the pressure the gradient uses then solves the PPE, and where the water separates
-        from a wall the wall feels no suction.
+        a row in tension becomes a p = 0 row, like a free-surface row, and so does a wall
+        row with no pressurised fluid row within 1.5 l0 (``MPSSolver._separated``: the
+        water beside it has separated). Unlike the clamp, the pressure the gradient uses
+        then solves the PPE: where water separates from a wall (the free end of a gate)
+        the wall feels no suction and the water no pull, at any dt.
     compressibility : float, 1/Pa
         Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
         the matrix is positive definite also without a free surface (water: 4.5e-10).

@@ -250,7 +250,7 @@ class PPESolver:
     """Most active-set passes of :meth:`solve_nonnegative`."""
 
     def solve_nonnegative(self, A: sp.csr_matrix, b: np.ndarray, free: np.ndarray, diag_surface: float,
-                          x0: np.ndarray | None = None, ids: np.ndarray | None = None):
+                          x0: np.ndarray | None = None, ids: np.ndarray | None = None, dependent=None):
         """Solve the linear complementarity problem p >= 0, w = A p - b >= 0, p w = 0 on the rows ``free``.
 
         Water that cannot hold tension: the rows in tension (p = 0, w > 0) are found by
@@ -260,7 +260,7 @@ class PPESolver:
         ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface),
         and a p = 0 row whose equation asks for a positive pressure (w < 0) is freed
         again, until the set settles (at most ``MAX_PASSES`` passes) or within the
-        solver's tolerance.
+        solver's tolerance. ``dependent`` adds the rows that follow from the set.
 
         Parameters
         ----------
@@ -270,6 +270,9 @@ class PPESolver:
             The rows that may cavitate (those off the free surface).
         diag_surface : float
             Diagonal of a p = 0 row of A.
+        dependent : callable, optional
+            ``dependent(tension)`` -> the further rows (bool, shape (m,)) that are p = 0
+            because of the rows ``tension`` (walls whose water has separated).
 
         Returns
         -------
@@ -295,6 +298,8 @@ class PPESolver:
             p, w = result.p, A @ result.p - b
             p_tol, w_tol = self.tol * np.abs(p).max(initial=0.0), self.tol * np.abs(b).max(initial=0.0)
             new = free & np.where(tension, w > -w_tol, p < -p_tol)
+            if dependent is not None:
+                new |= dependent(new)
             if np.array_equal(new, tension):
                 break
             tension, x0 = new, p

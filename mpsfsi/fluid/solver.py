@@ -377,8 +377,9 @@ class MPSSolver:
         guess = np.where(surf, 0.0, self._p[m])
         passes = 1
         if P.cavitation and self.frozen is None:
-            result, tension, passes = self._ppe.solve_nonnegative(A, b, ~surf, coef_lap * self.lap.n0, guess,
-                                                                  self._order[m])
+            result, tension, passes = self._ppe.solve_nonnegative(
+                A, b, ~surf, coef_lap * self.lap.n0, guess, self._order[m],
+                lambda zero: self._separated(zero | surf, fluid))
             ppe_surface[m[tension]] = True
             surf = ppe_surface[m]
         else:
@@ -415,6 +416,23 @@ class MPSSolver:
         return {"dt": dt, "ppe_iterations": result.iterations, "ppe_passes": passes, "ppe_residual": result.residual,
                 "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
                 "surface": int(self._surface.sum()), "timings": timings}
+
+    def _separated(self, zero: np.ndarray, fluid: np.ndarray) -> np.ndarray:
+        """The wall rows (mask over the PPE rows) with no fluid row off ``zero`` (the p = 0
+        rows) within ``SEPARATION`` l0: the water beside them has cavitated or left, so
+        that they carry no pressure (their harmonic extension would otherwise reach the
+        water beyond the p = 0 layer and push a wall that the water no longer touches)."""
+        m = self._members
+        pressed = np.zeros(len(fluid), dtype=np.bool_)
+        pressed[m[~zero & fluid[m]]] = True
+        walls = m[~fluid[m]]
+        near = np.zeros(len(fluid), dtype=np.bool_)
+        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, pressed, self.SEPARATION * self.params.l0, near)
+        return ~fluid[m] & ~near[m]
+
+    SEPARATION = 1.5
+    """Distance (l0) within which a wall row needs a pressurised fluid row to carry pressure
+    under ``params.cavitation``: the nearest lattice neighbours, l0 and sqrt(2) l0 away."""
 
     def run(self, t_end: float, callback=None) -> None:
         """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).

@@ -302,3 +302,24 @@ def test_frozen_switches_replace_the_solvers_own():
     third.step(1e-3)
     assert third.ppe_pressure[k] == 0.0 and first.ppe_pressure[k] > 0.0
     np.testing.assert_array_equal(third.switches[1], dirichlet)
+
+
+def test_a_wall_that_the_water_left_carries_no_pressure():
+    """A side plate pulled off the water at 0.3 m/s: the water beside it cavitates and the
+    plate's wall rows carry p = 0, although the water beyond that layer is under its
+    hydrostatic pressure (their harmonic extension, ``wall_source = 'none'``, reaches it:
+    measured 264 Pa without the separation rule)."""
+    l0, depth = 0.02, 0.12
+    lo, hi = np.zeros(2), np.array([0.3, 0.2])
+    parts = Particles.concatenate(box_tank(lo, hi, l0), fluid_block(lo, (0.2, depth), l0, tank=(lo, hi)))
+    plate = fluid_block((0.2, 0.0), (0.26, 0.16), l0)
+    plate.kind[:] = MOVING
+    plate.kind[plate.x[:, 0] > 0.22] = MOVING_GHOST
+    parts = Particles.concatenate(parts, plate)
+    moving = parts.indices(MOVING, MOVING_GHOST)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, cavitation=True, wall_source="none"))
+    solver.set_moving(parts.x[moving], np.tile([0.3, 0.0], (len(moving), 1)))
+    solver.step(1e-3)
+    p = solver.ppe_pressure
+    assert p[parts.kind == FLUID].max() > 0.5 * RHO_G * depth
+    np.testing.assert_array_equal(p[parts.indices(MOVING)], 0.0)
