@@ -1,6 +1,7 @@
 """The gate rows of the README's stability matrix: the 2D elastic gate (``dambreak-gate``,
 ``coarse-2d``) under the staggered scheme (CSS, 20 ms) and IQN-ILS (5 ms) for each
-material; prints how each run ended and the coupling iterations (asserts nothing).
+material; prints how each run ended, the free end's last, mean and extreme u_x (sampled
+every ms) and the coupling iterations (asserts nothing).
 
     python benchmarks/stability_matrix.py
 """
@@ -26,7 +27,7 @@ def main():
         for scheme, settings in SCHEMES.items():
             if "k" in settings and name != "steel":
                 continue
-            scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", **material, **settings)
+            scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", output_interval=0.001, **material, **settings)
             try:
                 result = mpsfsi.simulate(scene, progress=False)
             except DivergenceError as err:
@@ -35,8 +36,9 @@ def main():
             c = result.timings["coupling"] if "coupling" in result.timings else {}
             its = (f"{c['iterations_mean']:.2f} iterations per step (max {c['iterations_max']}, "
                    f"stalled {c['stalled_steps']})" if c else "")
-            print(f"{name:10s} {scheme:24s} ran {result.steps} steps: C_ux {1e3 * result.probes['C_ux'][-1]:.4f} mm "
-                  f"{its}")
+            ux = 1e3 * result.probes["C_ux"]
+            print(f"{name:10s} {scheme:24s} ran {result.steps} steps: C_ux {ux[-1]:.4f} mm (mean {ux[1:].mean():.4f}, "
+                  f"{ux[1:].min():.4f} to {ux[1:].max():.4f}) {its}")
 
 
 if __name__ == "__main__":

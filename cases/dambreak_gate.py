@@ -38,7 +38,7 @@ _BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, mode="fluid-substeps", sc
              gate_length=0.079, thickness=0.004, gap=0.001, rho_gate=1100.0, E=10e6, nu=0.3,
              element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
              rho_water=1000.0, nu_water=1e-6, courant=0.2, re_lap=3.1, gradient="pmin", gamma=0.01,
-             wall_source="none", clamp_load=False, cavitation=False, freeze=False,
+             wall_source="none", clamp_load=False, cavitation=True, freeze=True,
              output_interval=0.002, frame_interval=0.02, layout="full")
 PRESETS = {
     "coarse-2d": dict(_BASE, dim=2),

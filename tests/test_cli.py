@@ -73,12 +73,13 @@ def test_divergence_is_reported_with_exit_code_3(tmp_path, capsys, monkeypatch):
 
 
 def test_a_run_that_diverges_keeps_its_samples(tmp_path, capsys):
-    """The staggered (CSS) 2D gate stops at the added-mass instability at cycle 3: the
-    samples of cycles 0-2 (every 1e-4 s) are in probes.csv and the message says where."""
+    """The staggered (CSS) 2D gate in water that holds tension stops at the added-mass
+    instability at cycle 3: the samples of cycles 0-2 (every 1e-4 s) are in probes.csv
+    and the message says where."""
     from mpsfsi.io.summary import read_probes
 
     out = tmp_path / "css"
-    argv = ["run", "dambreak-gate", "--preset", "coarse-2d", "--set", "scheme=css", "--set", "t_end=0.005",
+    argv = ["run", "dambreak-gate", "--preset", "coarse-2d", "--set", "scheme=css", "--set", "cavitation=false", "--set", "t_end=0.005",
             "--set", "output_interval=1e-4", "--out", str(out), "--no-progress"]
     assert main(argv) == 3
     err = capsys.readouterr().err

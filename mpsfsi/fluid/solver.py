@@ -418,21 +418,23 @@ class MPSSolver:
                 "surface": int(self._surface.sum()), "timings": timings}
 
     def _separated(self, zero: np.ndarray, fluid: np.ndarray) -> np.ndarray:
-        """The wall rows (mask over the PPE rows) with no fluid row off ``zero`` (the p = 0
-        rows) within ``SEPARATION`` l0: the water beside them has cavitated or left, so
-        that they carry no pressure (their harmonic extension would otherwise reach the
-        water beyond the p = 0 layer and push a wall that the water no longer touches)."""
-        m = self._members
+        """The wall rows (mask over the PPE rows) whose fluid neighbours within
+        ``SEPARATION`` l0 are all p = 0 rows (``zero``): the water beside them has
+        cavitated, so that they carry no pressure (their harmonic extension would
+        otherwise reach the water beyond that layer and push a wall that the water no
+        longer touches). A wall row with no fluid that near keeps its extension."""
+        m, radius = self._members, self.SEPARATION * self.params.l0
+        walls = m[~fluid[m]]
         pressed = np.zeros(len(fluid), dtype=np.bool_)
         pressed[m[~zero & fluid[m]]] = True
-        walls = m[~fluid[m]]
-        near = np.zeros(len(fluid), dtype=np.bool_)
-        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, pressed, self.SEPARATION * self.params.l0, near)
-        return ~fluid[m] & ~near[m]
+        touched, pushed = np.zeros(len(fluid), dtype=np.bool_), np.zeros(len(fluid), dtype=np.bool_)
+        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, fluid, radius, touched)
+        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, pressed, radius, pushed)
+        return (touched & ~pushed)[m]
 
     SEPARATION = 1.5
-    """Distance (l0) within which a wall row needs a pressurised fluid row to carry pressure
-    under ``params.cavitation``: the nearest lattice neighbours, l0 and sqrt(2) l0 away."""
+    """Distance (l0) of a wall row's fluid neighbours for :meth:`_separated`: the nearest
+    lattice neighbours, l0 and sqrt(2) l0 away."""
 
     def run(self, t_end: float, callback=None) -> None:
         """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).
