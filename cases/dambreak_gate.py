@@ -57,7 +57,11 @@ gate. ``--set dim=2`` gives the 2D scene of any preset.
 
 The numerical fluid parameters are those of the ``dambreak`` case (Laplacian radius
 3.1 l0, p_j - p_min gradient), with which the free dam break is stable; the gap
-under the gate (1 mm) is a parameter, not a value from the paper.
+under the gate (1 mm) is a parameter, not a value from the paper. The water cannot
+hold tension (``cavitation``: where it separates from the free end, the gate feels no
+suction and the water no pull; with the clamped pressure instead, the suction grew as
+1 / dt), the wall rows of the PPE have no source (``wall_source = 'none'``), and the
+PPE's discrete decisions are frozen over a step's coupling iterations (``freeze``).
 
 ``beta2 = 1e-5`` s is stiffness-proportional Rayleigh damping, damping ratio
 beta2 omega / 2: 3.3e-4 for the gate's first bending mode (omega_1 = 1.875^2

@@ -640,7 +640,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     earlier steps' differences, and then with Aitken's relaxation (``aitken``): where
     the load is not smooth in the displacement (a suction clamped to zero as the free
     end moves off, at the first steps from rest) the quasi-Newton fit cycles and the
-    relaxation does not.
+    relaxation does not. With ``Coupling.freeze`` the fluid's PPE decisions of the first
+    iteration (``MPSSolver.switches``) hold for the later ones.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 

@@ -76,10 +76,10 @@ class MPSParams:
         Water cannot hold tension: the PPE is solved as the linear complementarity
         problem p >= 0, A p - b >= 0, p (A p - b) = 0 (``ppe.PPESolver.solve_nonnegative``):
         a row in tension becomes a p = 0 row, like a free-surface row, and so does a wall
-        row whose fluid neighbours within 1.5 l0 are all p = 0 rows
-        (``MPSSolver._separated``: the water beside it has separated). Unlike the clamp, the pressure the gradient uses
-        then solves the PPE: where water separates from a wall (the free end of a gate)
-        the wall feels no suction and the water no pull, at any dt.
+        row whose fluid neighbours within 1.5 l0 are all p = 0 rows (the water beside it
+        has separated: ``MPSSolver._separated``). Unlike the clamp, the pressure the
+        gradient uses then solves the PPE: where water separates from a wall (the free
+        end of a gate) the wall feels no suction and the water no pull, at any dt.
     compressibility : float, 1/Pa
         Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
         the matrix is positive definite also without a free surface (water: 4.5e-10).

@@ -47,8 +47,9 @@ def test_thin_gate_is_sealed_by_three_layers(model):
 def test_closed_gate_carries_the_hydrostatic_load(model):
     """Gate held still: the fluid's force on the wetted face, averaged over steps 11-100
     (the settling column's force swings by about 1 % from step to step), equals
-    rho g W int_0^0.08 (H - y) dy = 7.848 N within 1 % (measured -0.74 % with the case's
-    wall_source = 'none', +0.35 % with 'all')."""
+    rho g W int_0^0.08 (H - y) dy = 7.848 N within 1 % (measured -0.75 % with the case's
+    wall_source = 'none' and cavitation, -0.74 % with the clamped fluid, +0.35 % with
+    wall_source = 'all' and the clamped fluid)."""
     f, css, itf = model.fluid, _Coupled(model), model.interfaces["gate"]
     p = params()
     x, v = css.interface_state()
