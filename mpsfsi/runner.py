@@ -398,7 +398,6 @@ class _Run:
         self.every, self.meta, self.t0 = every, meta, t0
         self.position = 0        # steps (coupling cycles) done
         self.due = _Sampler(model.scene.output_interval)
-        self.amg_matrix = None   # the PPE matrix the fluid's AMG hierarchy was built from
         cfg = model.scene.coupling
         self.quasi_newton = _QuasiNewton(cfg.reuse, cfg.filter)  # IQN-ILS history
         self.wall_before = 0.0   # wall time of the earlier sessions of a resumed run, s
@@ -418,7 +417,7 @@ class _Run:
         for name, s in self.model.structures.items():
             restore_structure(s, state["structures"][name])
         if self.model.fluid is not None:
-            self.amg_matrix = restore_fluid(self.model.fluid, state["fluid"])
+            restore_fluid(self.model.fluid, state["fluid"])
         for name, f in state["loads"].items():
             self.rec.loads[name][:] = f
         self.rec.restore(state["recorder"])
@@ -427,11 +426,6 @@ class _Run:
         self.model.coupling_record.restore(state)
         self.position, self.due.next = state["position"], state["next_sample"]
 
-    def fluid_step(self, dt: float) -> None:
-        """One fluid step, remembering the matrix of a rebuilt AMG hierarchy."""
-        f = self.model.fluid
-        if f.step(dt)["amg_rebuilt"]:
-            self.amg_matrix = f.ppe_system[0]
 
     def end_of_step(self, t: float, last: bool) -> None:
         """Sample at ``t`` when due (always at the ``last`` step); checkpoint when due or interrupted."""
@@ -461,7 +455,7 @@ class _Run:
 
         m = self.model
         state = {"structures": {name: structure_state(s) for name, s in m.structures.items()},
-                 "fluid": fluid_state(m.fluid, self.amg_matrix) if m.fluid is not None else None,
+                 "fluid": fluid_state(m.fluid) if m.fluid is not None else None,
                  "loads": {name: f.copy() for name, f in self.rec.loads.items()},
                  "recorder": self.rec.state(), "quasi_newton": [(V.copy(), W.copy()) for V, W in self.quasi_newton.old],
                  **m.coupling_record.state(),
@@ -538,7 +532,7 @@ def _run_fluid(run: _Run, progress: bool) -> int:
         while f.time < scene.t_end - 1e-12:
             remaining = scene.t_end - f.time  # split evenly: no tiny last step (its PPE would be stiff)
             dt = remaining / np.ceil(remaining / min(f.stable_dt(), scene.dt) - 1e-9)
-            run.fluid_step(dt)
+            f.step(dt)
             bar.update(dt)
             run.end_of_step(f.time, f.time >= scene.t_end - 1e-12)
     return f.n_steps
@@ -648,7 +642,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     model, f, cfg = run.model, run.model.fluid, run.model.scene.coupling
     dim = f.params.dim
     _check_cfl(f, dt)
-    fluid0, hierarchy = fluid_state(f), f._ppe._M
+    fluid0, hierarchy = fluid_state(f, matrix=False), (f._ppe._M, f._ppe.matrix)
     bodies = {name: model.structures[name] for name in model.interfaces}
     names = list(bodies)
     sizes = np.cumsum([0] + [bodies[n].basis.N for n in names])
@@ -667,7 +661,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
         for i, (name, itf) in enumerate(model.interfaces.items()):
             x1[model.moving_slices[name]] = itf.positions(guess[sizes[i]:sizes[i + 1]])
         f.set_moving(x0[:, :dim], (x1 - x0)[:, :dim] / dt)
-        run.fluid_step(dt)
+        f.step(dt)
         pressures = css.wall_pressures()
         for name, itf in model.interfaces.items():
             loads[name] = itf.nodal_forces(pressures[name])
@@ -679,7 +673,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
 
     def back_to_t_n():
         restore_fluid(f, fluid0)
-        f._ppe._M = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
+        f._ppe._M, f._ppe.matrix = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
         for name, s in bodies.items():
             for k in fields:
                 setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
@@ -819,7 +813,7 @@ def _run_coupled(run: _Run, progress: bool) -> int:
             for j in range(fluid_steps):
                 _check_cfl(f, dt_f)
                 f.set_moving(x[:, : f.params.dim] + j * dt_f * v[:, : f.params.dim], v[:, : f.params.dim])
-                run.fluid_step(dt_f)
+                f.step(dt_f)
                 for name, p in css.wall_pressures().items():
                     p_sum[name] = p_sum[name] + p
         except (ValueError, DivergenceError) as err:

@@ -167,6 +167,7 @@ class PPESolver:
         self.method, self.tol, self.maxiter, self.amg_reuse = method, tol, maxiter, amg_reuse
         self.builds = 0
         self._M = None
+        self.matrix = None         # the matrix the hierarchy was built from
         self._slot = None          # particle id -> row of the hierarchy
         self._uses = 0
         self._first_iterations = 0
@@ -182,7 +183,7 @@ class PPESolver:
                 if perm.min(initial=0) < 0:
                     perm = None
         if perm is None:
-            self._M = _amg(A)
+            self._M, self.matrix = _amg(A), A
             self._size = len(ids)
             self._slot = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
             self._slot[ids] = np.arange(len(ids))

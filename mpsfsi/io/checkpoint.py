@@ -211,14 +211,14 @@ def restore_structure(s, state: dict) -> None:
         s.timings[key] = s.timings.get(key, 0.0) + seconds
 
 
-def fluid_state(f, amg_matrix=None) -> dict:
+def fluid_state(f, matrix: bool = True) -> dict:
     """The dynamic state of an :class:`~mpsfsi.fluid.solver.MPSSolver`, in its internal (cell-sorted) order.
 
     Parameters
     ----------
     f : MPSSolver
-    amg_matrix : scipy.sparse.csr_matrix, optional
-        The PPE matrix the solver's current AMG hierarchy was built from (the
+    matrix : bool
+        Include the PPE matrix the solver's current AMG hierarchy was built from (the
         hierarchy is reused for later steps, so a resumed run needs it).
 
     Returns
@@ -226,15 +226,16 @@ def fluid_state(f, amg_matrix=None) -> dict:
     dict
         Copies of the particle arrays, time, step counts, the positions the
         neighbour lists were built at, the PPE's bookkeeping and ``amg_matrix``
-        (None when no hierarchy is held or none is given).
+        (None when no hierarchy is held or ``matrix`` is false).
     """
     ppe = f._ppe
+    held = matrix and ppe._M is not None and ppe.matrix is not None
     return {
         "arrays": {name: getattr(f, name).copy() for name in _FLUID_ARRAYS},
         "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
         "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
         "ppe": {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS},
-        "amg_matrix": amg_matrix.copy() if amg_matrix is not None and ppe._M is not None else None,
+        "amg_matrix": ppe.matrix.copy() if held else None,
     }
 
 
@@ -270,7 +271,7 @@ def restore_fluid(f, state: dict):
     for name, value in state["ppe"].items():
         setattr(f._ppe, name, _copy(value))
     A = state["amg_matrix"]
-    f._ppe._M = ppe._amg(A) if A is not None else None
+    f._ppe._M, f._ppe.matrix = (ppe._amg(A) if A is not None else None), A
     return A
 
 
