@@ -32,6 +32,9 @@ class CouplingRecord:
         Per body under staggered coupling: the energy its interface created (J), the
         largest kinetic + strain energy it had (J), and the last cycle's created
         energy with the count of cycles it grew in a row (``runner._check_added_mass``).
+    chatter : dict
+        Per body under staggered coupling: the load norms of the last cycles (N, a
+        tuple; ``runner._check_chatter``).
     """
 
     iterations: list = field(default_factory=list)
@@ -40,6 +43,7 @@ class CouplingRecord:
     imbalance: dict = field(default_factory=dict)
     peak: dict = field(default_factory=dict)
     growth: dict = field(default_factory=dict)
+    chatter: dict = field(default_factory=dict)
 
     def state(self) -> dict:
         """A copy of the record for a checkpoint.

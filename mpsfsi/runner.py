@@ -778,6 +778,33 @@ def _check_added_mass(model: Model, name: str, cycle: int, created: float) -> No
                                               f"kinetic + strain energy {peak:.3e} J")
 
 
+CHATTER = 1.5
+"""Mean step-to-step change of the load norm, relative to its mean, over
+``CHATTER_CYCLES`` cycles, taken for a chattering load."""
+CHATTER_CYCLES = 20
+
+
+def _check_chatter(model: Model, name: str, cycle: int, load: float) -> None:
+    """Stop a staggered (CSS) run whose load chatters: the added-mass instability in
+    water that cannot hold tension (``MPSParams.cavitation``). Its suction half is cut
+    off, so the created energy of :func:`_check_added_mass` stays bounded, while the load
+    jumps between about zero and a multiple of its mean from cycle to cycle and the
+    structure's motion is wrong. The run stops once the mean |L_n+1 - L_n| of the load
+    norm ``load`` (N) over the last ``CHATTER_CYCLES`` cycles exceeds ``CHATTER`` times
+    their mean L (an alternation between 0 and 2 L gives 2; a smooth load far less)."""
+    record = model.coupling_record
+    history = (record.chatter.get(name, ()) + (load,))[-(CHATTER_CYCLES + 1):]
+    record.chatter[name] = history
+    if len(history) <= CHATTER_CYCLES:
+        return
+    L = np.array(history)
+    rough = float(np.abs(np.diff(L)).mean())
+    if rough > CHATTER * L.mean() > 0:
+        raise _added_mass(model, name, cycle, f"the interface load changed by {rough / L.mean():.2f} times its mean "
+                                              f"per cycle over the last {CHATTER_CYCLES} cycles (the water's pull is "
+                                              "cut off where it cannot hold tension, and the load chatters)")
+
+
 def _run_coupled(run: _Run, progress: bool) -> int:
     """CSS (Fig 3a): k fluid steps with the interface moving at the velocity of t_n,
     then one structure step under the mean interface pressure of those k steps
@@ -834,5 +861,6 @@ def _run_coupled(run: _Run, progress: bool) -> int:
             created = float(loads[name] @ (s.u - u_n - v_n * dt_f * fluid_steps))
             model.coupling_record.imbalance[name] += created
             _check_added_mass(model, name, cycle, created)
+            _check_chatter(model, name, cycle, float(np.linalg.norm(loads[name])))
         run.end_of_step(f.time, cycle == n_cycles)
     return f.n_steps

@@ -26,26 +26,17 @@ TENSILE = {"cavitation": False, "freeze": False}
 """Water that holds tension (the fluid's default; the gate case's is ``cavitation``)."""
 
 
+@pytest.mark.parametrize("water", [{}, TENSILE], ids=["cavitating", "tensile"])
 @pytest.mark.parametrize("material", [RUBBER, LIGHT_01, LIGHT_05, SOFT], ids=["rubber", "light-0.1", "light-0.5", "soft"])
-def test_staggered_coupling_stops_at_the_added_mass_instability(material):
-    """CSS on the rubber-like gates in water that holds tension: their areal mass (4.4
-    kg/m2 of rubber) is far below the water's added mass. The energy the interface
-    creates grows a hundredfold per step (the run otherwise ends within a few steps on
-    the fluid's CFL check); the run stops with the diagnosis and its cure."""
+def test_staggered_coupling_stops_at_the_added_mass_instability(material, water):
+    """CSS on the rubber-like gates: their areal mass (4.4 kg/m2 of rubber) is far below
+    the water's added mass. In water that holds tension the energy the interface creates
+    grows a hundredfold per step (the run otherwise ends within a few steps on the
+    fluid's CFL check); in cavitating water (the case default) the suction half is cut
+    off and the load chatters instead (measured 21-30 cycles). Either way the run stops
+    with the diagnosis and its cure."""
     with pytest.raises(DivergenceError, match=r"added-mass instability .* use Coupling\(scheme='iqn-ils'\)"):
-        gate(scheme="css", **material, **TENSILE)
-
-
-def test_staggered_coupling_of_cavitating_water_chatters():
-    """CSS on the rubber gate in water that cannot hold tension (the case default): the
-    added-mass instability's suction half is cut off, and the load alternates between
-    zero and about twice its mean from step to step; the free end stays within 5 % of
-    IQN-ILS at 10 ms (measured 1.040 against 1.009 mm). The lightest gate (rho_s /
-    rho_f = 0.1) still stops."""
-    css, iqn = gate(t_end=0.01, scheme="css"), gate(t_end=0.01)
-    assert css.probes["C_ux"][-1] == pytest.approx(iqn.probes["C_ux"][-1], rel=0.05)
-    with pytest.raises(DivergenceError, match="added-mass instability"):
-        gate(scheme="css", **LIGHT_01)
+        gate(scheme="css", **material, **water)
 
 
 @pytest.mark.parametrize("subcycling", [{}, {"mode": "structure-substeps", "k": 4}], ids=["k-1", "4-structure-steps"])
@@ -53,7 +44,7 @@ def test_staggered_coupling_runs_the_steel_gate(subcycling):
     """CSS on the steel gate (31 kg/m2, first period 1.8 ms), also with 4 structure
     steps per fluid step (Fig 3b): released under the water, the free end swings about
     the static deflection of the hydrostatic load, 4.81 microns, over 20 ms (measured
-    mean 4.7, range 3.1-5.7 microns either way, sampled every ms:
+    mean 5.0, range 3.3-6.8 microns either way, sampled every ms:
     ``python benchmarks/stability_matrix.py``)."""
     static = 4.81e-6
     ux = gate(t_end=0.02, output_interval=0.001, scheme="css", **STEEL, **subcycling).probes["C_ux"][1:]
@@ -64,17 +55,20 @@ def test_staggered_coupling_runs_the_steel_gate(subcycling):
 @pytest.mark.parametrize("material", [LIGHT_01, LIGHT_05, SOFT], ids=["light-0.1", "light-0.5", "soft"])
 def test_strong_coupling_runs_the_light_and_soft_gates(material):
     """IQN-ILS runs what CSS cannot: the free end moves downstream at every sample, no
-    water passes the gate, a handful of iterations per step."""
+    water passes the gate, and the steps converge well inside the cap of 30 iterations
+    (measured 9.60 / 4.52 / 12.08 per step on average in cavitating water, 5.78 / 4.1 /
+    3.7 in water that holds tension: where the p = 0 rows change from step to step, the
+    earlier steps' differences help IQN-ILS less)."""
     result = gate(**material)
     ux = result.probes["C_ux"]
     assert np.all(np.isfinite(ux)) and np.all(np.diff(ux[1:]) > 0)
     assert np.all(result.probes["leak_n"] == 0)
-    assert result.timings["coupling"]["iterations_mean"] < 10
+    assert result.timings["coupling"]["iterations_mean"] < 15
 
 
 def test_softer_gate_opens_faster():
     """E = 1 MPa against the rubber's 10 MPa: after 5 ms the soft free end is further
-    downstream (measured 0.319 against 0.282 mm)."""
+    downstream (measured 0.329 against 0.299 mm)."""
     assert gate(**SOFT).probes["C_ux"][-1] > gate().probes["C_ux"][-1] > 0
 
 
@@ -82,7 +76,7 @@ def test_steel_gate_swings_about_its_static_deflection():
     """IQN-ILS on the steel gate (first period 1.8 ms): released under the water, the
     free end swings about the static deflection of the hydrostatic load, int rho g
     (H - y) s^2 (3L - s) / (6 E' I) ds = 4.81 microns, by at most as much again (measured
-    mean 5.1, range 3.6-5.9 microns over 10 ms, sampled every ms)."""
+    mean 5.1, range 3.3-7.0 microns over 10 ms, sampled every ms)."""
     static = 4.81e-6
     result = gate(t_end=0.01, output_interval=0.001, **STEEL)
     ux = result.probes["C_ux"][1:]

@@ -75,9 +75,9 @@ def test_leak_probe_counts_only_water_behind_the_gate(model):
 
 
 def test_gate_2d_opens_without_leaking():
-    """2D coarse preset, first 10 ms: the free end moves downstream (measured 1.009 mm at
+    """2D coarse preset, first 10 ms: the free end moves downstream (measured 1.063 mm at
     10 ms), no water gets through the gate, and IQN-ILS converges in a few iterations per
-    step (measured 3.08 on average)."""
+    step (measured 3.43 on average)."""
     result = simulate(dambreak_gate.scene(params(t_end=0.01)), progress=False)
     ux = result.probes["C_ux"]
     assert np.all(np.isfinite(ux))
