@@ -4,8 +4,12 @@ material; prints how each run ended, the free end's last, mean and extreme u_x (
 every ms) and the coupling iterations (asserts nothing).
 
     python benchmarks/stability_matrix.py
+    python benchmarks/stability_matrix.py --set cavitation=false --set freeze=false   # water that holds tension
 """
+import argparse
+
 import mpsfsi
+from mpsfsi.case import parse_value
 from mpsfsi.errors import DivergenceError
 
 MATERIALS = {
@@ -23,11 +27,16 @@ SCHEMES = {
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a further case parameter for every run")
+    fixed = {k: parse_value(v) for k, v in (item.split("=", 1) for item in ap.parse_args().set)}
     for name, material in MATERIALS.items():
         for scheme, settings in SCHEMES.items():
             if "k" in settings and name != "steel":
                 continue
-            scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", output_interval=0.001, **material, **settings)
+            scene = mpsfsi.build_scene("dambreak-gate", "coarse-2d", output_interval=0.001, **material, **settings,
+                                       **fixed)
             try:
                 result = mpsfsi.simulate(scene, progress=False)
             except DivergenceError as err:

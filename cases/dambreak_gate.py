@@ -48,7 +48,7 @@ PRESETS = {
     "experiment": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8, thickness=0.005),
 }
 """``coarse-2d``: the 2D scene at l0 = 5 mm, gate 1 x 16 HexS2 (what ``mpsfsi run``
-runs: about two minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
+runs: a few minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
 ``medium``: l0 = 2.5 mm, 2 x 41 x 8; ``paper``: Table 4, l0 = 1.25 mm, 3 x 41 x 16
 (732,240 fluid particles in 3D: an overnight run) at dt = 5e-5 s (the paper's 1e-4 s
 exceeds the CFL limit of Eq 20 at C = 0.2 once the jet under the gate passes 2.5 m/s:
