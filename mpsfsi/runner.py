@@ -831,7 +831,10 @@ def _run_coupled(run: _Run, progress: bool) -> int:
     for cycle in tqdm(range(run.position + 1, n_cycles + 1), initial=run.position, total=n_cycles,
                       disable=not progress, desc="coupling cycles", unit="cycle"):
         if cfg.scheme != "css":
-            iterations.append(_strong_step(run, css, dt_f, loads, cycle))
+            try:
+                iterations.append(_strong_step(run, css, dt_f, loads, cycle))
+            finally:
+                f.frozen = None  # also when the step failed: the fluid decides again
             run.end_of_step(f.time, cycle == n_cycles)
             continue
         x, v = css.interface_state()
