@@ -52,18 +52,19 @@ def test_staggered_coupling_runs_the_steel_gate(subcycling):
     assert 0 < ux.min() and ux.max() < 2.1 * static
 
 
+@pytest.mark.parametrize("water, most", [(TENSILE, 10), ({}, 15)], ids=["tensile", "cavitating"])
 @pytest.mark.parametrize("material", [LIGHT_01, LIGHT_05, SOFT], ids=["light-0.1", "light-0.5", "soft"])
-def test_strong_coupling_runs_the_light_and_soft_gates(material):
+def test_strong_coupling_runs_the_light_and_soft_gates(material, water, most):
     """IQN-ILS runs what CSS cannot: the free end moves downstream at every sample, no
-    water passes the gate, and the steps converge well inside the cap of 30 iterations
-    (measured 9.60 / 4.52 / 12.08 per step on average in cavitating water, 5.78 / 4.1 /
-    3.7 in water that holds tension: where the p = 0 rows change from step to step, the
-    earlier steps' differences help IQN-ILS less)."""
-    result = gate(**material)
+    water passes the gate, and the steps converge in a few iterations: measured 5.78 /
+    4.14 / 3.68 per step on average in water that holds tension, 9.60 / 4.52 / 12.08 in
+    cavitating water (the case default), where the p = 0 rows change from step to step
+    and the earlier steps' differences help IQN-ILS less."""
+    result = gate(**material, **water)
     ux = result.probes["C_ux"]
     assert np.all(np.isfinite(ux)) and np.all(np.diff(ux[1:]) > 0)
     assert np.all(result.probes["leak_n"] == 0)
-    assert result.timings["coupling"]["iterations_mean"] < 15
+    assert result.timings["coupling"]["iterations_mean"] < most
 
 
 def test_softer_gate_opens_faster():
