@@ -77,7 +77,7 @@ class MPSParams:
         problem p >= 0, A p - b >= 0, p (A p - b) = 0 (``ppe.PPESolver.solve_nonnegative``):
         a row in tension becomes a p = 0 row, like a free-surface row, and so does a wall
         row whose fluid neighbours within 1.5 l0 are all p = 0 rows (the water beside it
-        has separated: ``MPSSolver._separated``). Unlike the clamp, the pressure the
+        has separated: ``MPSSolver._walls_near``). Unlike the clamp, the pressure the
         gradient uses then solves the PPE: where water separates from a wall (the free
         end of a gate) the wall feels no suction and the water no pull, at any dt.
     compressibility : float, 1/Pa

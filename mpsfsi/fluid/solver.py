@@ -377,9 +377,10 @@ class MPSSolver:
         guess = np.where(surf, 0.0, self._p[m])
         passes = 1
         if P.cavitation and self.frozen is None:
+            touched = self._walls_near(fluid)
             result, tension, passes = self._ppe.solve_nonnegative(
                 A, b, ~surf, coef_lap * self.lap.n0, guess, self._order[m],
-                lambda zero: self._separated(zero | surf, fluid))
+                lambda zero: touched & ~self._walls_near(fluid & self._member_mask(~(zero | surf))))
             ppe_surface[m[tension]] = True
             surf = ppe_surface[m]
         else:
@@ -417,23 +418,26 @@ class MPSSolver:
                 "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
                 "surface": int(self._surface.sum()), "timings": timings}
 
-    def _separated(self, zero: np.ndarray, fluid: np.ndarray) -> np.ndarray:
-        """The wall rows (mask over the PPE rows) whose fluid neighbours within
-        ``SEPARATION`` l0 are all p = 0 rows (``zero``): the water beside them has
-        cavitated, so that they carry no pressure (their harmonic extension would
-        otherwise reach the water beyond that layer and push a wall that the water no
-        longer touches). A wall row with no fluid that near keeps its extension."""
-        m, radius = self._members, self.SEPARATION * self.params.l0
-        walls = m[~fluid[m]]
-        pressed = np.zeros(len(fluid), dtype=np.bool_)
-        pressed[m[~zero & fluid[m]]] = True
-        touched, pushed = np.zeros(len(fluid), dtype=np.bool_), np.zeros(len(fluid), dtype=np.bool_)
-        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, fluid, radius, touched)
-        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, pressed, radius, pushed)
-        return (touched & ~pushed)[m]
+    def _walls_near(self, fluid: np.ndarray) -> np.ndarray:
+        """The wall rows (mask over the PPE rows) with a particle of ``fluid`` (mask, shape
+        (n,)) within ``SEPARATION`` l0. Under ``params.cavitation`` a wall row near fluid
+        but near no pressurised fluid row carries no pressure: the water beside it has
+        cavitated (its harmonic extension would otherwise reach the water beyond that
+        layer and push a wall that the water no longer touches)."""
+        m = self._members
+        walls = m[self._kind[m] != FLUID]
+        near = np.zeros(len(fluid), dtype=np.bool_)
+        ok.wetted(self._x, self._list.nbr, self._list.cnt, walls, fluid, self.SEPARATION * self.params.l0, near)
+        return near[m] & (self._kind[m] != FLUID)
+
+    def _member_mask(self, rows: np.ndarray) -> np.ndarray:
+        """Mask, shape (n,), of the particles of the PPE rows ``rows`` (mask, shape (m,))."""
+        out = np.zeros(len(self._kind), dtype=np.bool_)
+        out[self._members[rows]] = True
+        return out
 
     SEPARATION = 1.5
-    """Distance (l0) of a wall row's fluid neighbours for :meth:`_separated`: the nearest
+    """Distance (l0) of a wall row's fluid neighbours for :meth:`_walls_near`: the nearest
     lattice neighbours, l0 and sqrt(2) l0 away."""
 
     def run(self, t_end: float, callback=None) -> None:
