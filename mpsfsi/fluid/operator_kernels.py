@@ -133,13 +133,60 @@ def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
         out[i] = coef * acc
 
 
+GRADIENT_MODES = {"paper": 0, "pmin": 1, "corrected": 2}
+"""Code of each ``MPSParams.gradient`` in :func:`gradient`."""
+
+CORRECTION_MIN_DET = 0.3
+"""The corrected gradient falls back to the plain difference form where det C_i is
+below this to the power D: a particle with fewer neighbours than a flat free surface
+leaves it (C_i = I on a full lattice, about diag(0.7, 0.5) under a flat surface in 2D)."""
+
+
+@njit_inline
+def _solve_small(c, g, dim):
+    """Solve c y = g in place of g for a 2 x 2 or 3 x 3 c (Cramer's rule); False where
+    det c < CORRECTION_MIN_DET ** dim (g unchanged)."""
+    if dim == 2:
+        det = c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]
+        if det < CORRECTION_MIN_DET ** 2:
+            return False
+        g0 = (c[1, 1] * g[0] - c[0, 1] * g[1]) / det
+        g[1] = (c[0, 0] * g[1] - c[1, 0] * g[0]) / det
+        g[0] = g0
+        return True
+    a = c[1, 1] * c[2, 2] - c[1, 2] * c[2, 1]
+    b = c[1, 2] * c[2, 0] - c[1, 0] * c[2, 2]
+    e = c[1, 0] * c[2, 1] - c[1, 1] * c[2, 0]
+    det = c[0, 0] * a + c[0, 1] * b + c[0, 2] * e
+    if det < CORRECTION_MIN_DET ** 3:
+        return False
+    y0 = (a * g[0] + (c[0, 2] * c[2, 1] - c[0, 1] * c[2, 2]) * g[1]
+          + (c[0, 1] * c[1, 2] - c[0, 2] * c[1, 1]) * g[2]) / det
+    y1 = (b * g[0] + (c[0, 0] * c[2, 2] - c[0, 2] * c[2, 0]) * g[1]
+          + (c[0, 2] * c[1, 0] - c[0, 0] * c[1, 2]) * g[2]) / det
+    y2 = (e * g[0] + (c[0, 1] * c[2, 0] - c[0, 0] * c[2, 1]) * g[1]
+          + (c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]) * g[2]) / det
+    g[0], g[1], g[2] = y0, y1, y2
+    return True
+
+
 @njit
-def gradient(x, p, nbr, cnt, rows, re, coef, use_pmin, out):
+def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
     """Gradient model, Eq 4: coef sum_j (p_j + p_i) (r_j - r_i) / r_ij^2 W(r_ij), coef = D / n0.
 
-    With ``use_pmin`` the sum uses p_j - p_min,i instead of p_j + p_i, where p_min,i
-    is the smallest pressure among i and its neighbours within re: exact for a linear
-    field on a full lattice and always repulsive (the common stable variant).
+    ``mode`` (:data:`GRADIENT_MODES`) 0 is Eq 4 as printed. 1 uses p_j - p_min,i
+    instead of p_j + p_i, where p_min,i is the smallest pressure among i and its
+    neighbours within re: exact for a linear field on a full lattice and always
+    repulsive (the common stable variant). 2 is the corrected gradient
+    C_i^-1 coef sum_j (p_j - p_i) (r_j - r_i) / r_ij^2 W(r_ij) with the moment matrix
+    C_i = coef sum_j (r_j - r_i) (r_j - r_i)^T / r_ij^2 W(r_ij): exact for a linear
+    field on any particle arrangement. Where det C_i < CORRECTION_MIN_DET^D (a splash
+    with few neighbours) it is the uncorrected difference.
+
+    The p_j + p_i and p_j - p_min forms push particles apart in proportion to the
+    pressure: on a square lattice that makes a column of particles sliding along its
+    neighbours (or along a wall) unstable, at a rate ~ sqrt(p / rho) / l0. The
+    corrected form carries no such force.
 
     Parameters
     ----------
@@ -148,35 +195,77 @@ def gradient(x, p, nbr, cnt, rows, re, coef, use_pmin, out):
     nbr, cnt, rows, re
         See :func:`density_and_asymmetry`.
     coef : float
-    use_pmin : bool
+    mode : int
     out : ndarray, shape (n, D), Pa/m, out
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
         i = rows[k]
-        base = -p[i]
-        if use_pmin:
-            pmin = p[i]
+        base = -p[i] if mode == 0 else p[i]
+        if mode == 1:
             for s in range(cnt[i]):
                 j = nbr[i, s]
-                r2 = 0.0
-                for d in range(dim):
-                    r2 += (x[j, d] - x[i, d]) ** 2
-                if r2 < re * re and p[j] < pmin:
-                    pmin = p[j]
-            base = pmin
-        for d in range(dim):
-            out[i, d] = 0.0
+                if dist2(x, i, j) < re * re and p[j] < base:
+                    base = p[j]
+        g = np.zeros(dim)
+        c = np.zeros((dim, dim))
         for s in range(cnt[i]):
             j = nbr[i, s]
-            r2 = 0.0
-            for d in range(dim):
-                r2 += (x[j, d] - x[i, d]) ** 2
+            r2 = dist2(x, i, j)
             w = weight(np.sqrt(r2), re)
             if w > 0.0:
                 f = coef * (p[j] - base) / r2 * w
                 for d in range(dim):
-                    out[i, d] += f * (x[j, d] - x[i, d])
+                    g[d] += f * (x[j, d] - x[i, d])
+                    if mode == 2:
+                        for e in range(dim):
+                            c[d, e] += coef * w * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e]) / r2
+        if mode == 2:
+            _solve_small(c, g, dim)
+        for d in range(dim):
+            out[i, d] = g[d]
+
+
+@njit
+def shift(x, nbr, cnt, rows, re, coef, normal_limit, out):
+    """Particle-shifting direction: the number-density gradient grad n_i (1/m), without
+    its component along the asymmetry vector F_i (Eq 11) where |F_i| > normal_limit.
+
+    grad n_i = 2 coef sum_j (r_j - r_i) / r_ij^2 W(r_ij) (the gradient model of Eq 4
+    applied to n = 1), zero on a full lattice; shifting particles against it (down
+    the density gradient) keeps them spread evenly. Near a free surface F_i points
+    into the fluid and its component is dropped, so that shifting does not push the
+    surface out.
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, re
+        See :func:`density_and_asymmetry`.
+    coef : float
+        D / n0.
+    normal_limit : float
+        |F| above which the component along F is removed.
+    out : ndarray, shape (n, D), 1/m, out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        g = np.zeros(dim)
+        f = np.zeros(dim)
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            r2 = dist2(x, i, j)
+            r = np.sqrt(r2)
+            w = weight(r, re)
+            if w > 0.0:
+                for d in range(dim):
+                    g[d] += 2.0 * coef * (x[j, d] - x[i, d]) / r2 * w
+                    f[d] += coef * (x[j, d] - x[i, d]) / r * w
+        f_norm = np.sqrt(np.sum(f * f))
+        if f_norm > normal_limit:
+            g -= (np.sum(g * f) / f_norm ** 2) * f
+        for d in range(dim):
+            out[i, d] = g[d]
 
 
 @njit

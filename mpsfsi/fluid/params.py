@@ -12,7 +12,7 @@ def _fail(name: str, value, why: str):
     raise ValueError(f"{name} = {value!r}: {why}")
 
 
-GRADIENTS = ("paper", "pmin")
+GRADIENTS = ("paper", "pmin", "corrected")
 WALL_PRESSURES = ("mirror", "ppe")
 WALL_SOURCES = ("all", "none")
 
@@ -68,8 +68,18 @@ class MPSParams:
     amg_reuse : int
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
         rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).
-    gradient : {'paper', 'pmin'}
-        Eq 4 as printed (p_j + p_i) or the p_j - p_min,i variant.
+    gradient : {'paper', 'pmin', 'corrected'}
+        Eq 4 as printed (p_j + p_i), the p_j - p_min,i variant, or the corrected
+        difference form, exact for a linear pressure field on any particle arrangement
+        (``operator_kernels.gradient``). The first two push particles apart in
+        proportion to the pressure, which makes water at rest on the initial square
+        lattice unstable (a column of particles sliding along its neighbours or a wall
+        gains speed at a rate ~ sqrt(p / rho) / l0); 'corrected' does not.
+    shifting : float >= 0
+        Particle shifting: after the corrector every fluid particle off the free surface
+        moves by -shifting l0^2 <grad C>, Eq 4 applied to a unit concentration C
+        (``operator_kernels.shift``; its velocity is kept). 0: off. A small value (1e-3) removes the checkerboard arrangement that
+        the corrected gradient cannot see.
     clamp_negative_pressure : bool
         Set negative PPE pressures to zero before the gradient (Koshizuka's MPS code).
     cavitation : bool
@@ -118,6 +128,7 @@ class MPSParams:
     wall_source: str = "all"
     amg_reuse: int = 20
     gradient: str = "paper"
+    shifting: float = 0.0
     clamp_negative_pressure: bool = True
     cavitation: bool = False
     compressibility: float = 4.5e-10
@@ -166,6 +177,9 @@ class MPSParams:
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")
+        if not (isinstance(self.shifting, (int, float)) and not isinstance(self.shifting, bool) and 0 <= self.shifting <= 0.1):
+            _fail("shifting", self.shifting, "must be a number in [0, 0.1] (1e-3 is enough against the "
+                  "checkerboard; larger values move the particles more than the flow does)")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
             _fail("compressibility", self.compressibility, "must be a finite number >= 0")
         for name in ("collision_distance", "wall_collision_distance"):

@@ -11,7 +11,8 @@ One step of :class:`MPSSolver`:
    particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
    p_j = p_i + rho / dt (u*_i - u_j) . (r_j - r_i), folded into the right-hand side
    (``ppe_kernels.ghost_source``);
-5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*).
+5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*); optional particle
+   shifting of the fluid particles off the free surface (``params.shifting``).
 
 For the corrector and the output, ghost particles take the kernel-weighted pressure of
 their fluid and wall neighbours, each shifted hydrostatically to the ghost's position
@@ -406,9 +407,13 @@ class MPSSolver:
 
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)
-        ok.gradient(x, p, nbr, cnt, f, re_grad, coef_grad, P.gradient == "pmin", grad)
+        ok.gradient(x, p, nbr, cnt, f, re_grad, coef_grad, ok.GRADIENT_MODES[P.gradient], grad)
         v[f] -= dt / rho * grad[f]
         x[f] -= dt**2 / rho * grad[f]
+        if P.shifting > 0:
+            shifted = f[~self._surface[f]]
+            ok.shift(x, nbr, cnt, shifted, re_grad, coef_grad, self.SHIFT_NORMAL * self.grad.f0, grad)
+            x[shifted] -= P.shifting * P.l0**2 * grad[shifted]
         self.time += dt
         self.n_steps += 1
         self._steps_since_sort += 1
@@ -435,6 +440,10 @@ class MPSSolver:
         out = np.zeros(len(self._kind), dtype=np.bool_)
         out[self._members[rows]] = True
         return out
+
+    SHIFT_NORMAL = 0.1
+    """|F| / |F|0 (Eq 11) above which shifting drops its component along F (near a free
+    surface), ``operator_kernels.shift``."""
 
     SEPARATION = 1.5
     """Distance (l0) of a wall row's fluid neighbours for :meth:`_walls_near`: the nearest

@@ -75,33 +75,97 @@ def test_gradient_of_linear_field(dim):
     c = lattice_constants(dim, re, 1.0)
     a = np.array([1.5, -9810.0, 0.25])[:dim]
     p = x @ a + 2000.0
-    for pmin in (False, True):
+    for mode in ok.GRADIENT_MODES.values():
         out = np.zeros_like(x)
-        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, dim / c.n0, pmin, out)
+        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, dim / c.n0, mode, out)
         # on a full lattice sum W r r^T / r^2 = (n0 / D) I and sum W r / r^2 = 0 by symmetry, so
-        # both forms are exact; tolerance: round-off relative to |a| p / |a| ~ 1e4
+        # every form is exact; tolerance: round-off relative to |a| p / |a| ~ 1e4
         np.testing.assert_allclose(out[rows], np.broadcast_to(a, (len(rows), dim)), atol=1e-9 * np.abs(a).max())
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_gradient_forms_on_a_perturbed_lattice(dim):
     """The paper's form (p_j + p_i) responds to a constant offset c by 2 c D/n0 sum W r_ij / r^2;
-    the p_min form is invariant to it."""
+    the p_min and corrected forms are invariant to it."""
     re = 2.1
     x, nl, rows, _ = _setup(dim, re, jitter=0.1)
     coef = dim / lattice_constants(dim, re, 1.0).n0
     p = x @ np.linspace(1.0, 2.0, dim)
     ones = np.ones(len(x))
     asym = np.zeros_like(x)
-    ok.gradient(x, 0.5 * ones, nl.nbr, nl.cnt, rows, re, coef, False, asym)   # = coef sum W r / r^2
-    for pmin in (False, True):
+    paper = ok.GRADIENT_MODES["paper"]
+    ok.gradient(x, 0.5 * ones, nl.nbr, nl.cnt, rows, re, coef, paper, asym)   # = coef sum W r / r^2
+    for mode in ok.GRADIENT_MODES.values():
         g0, g1 = np.zeros_like(x), np.zeros_like(x)
-        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, coef, pmin, g0)
-        ok.gradient(x, p + 100.0, nl.nbr, nl.cnt, rows, re, coef, pmin, g1)
-        shift = np.zeros_like(asym) if pmin else 2 * 100.0 * asym
+        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, coef, mode, g0)
+        ok.gradient(x, p + 100.0, nl.nbr, nl.cnt, rows, re, coef, mode, g1)
+        shift = 2 * 100.0 * asym if mode == paper else np.zeros_like(asym)
         # linear in p: the difference is exact up to round-off of terms ~ 100 * coef
         np.testing.assert_allclose((g1 - g0)[rows], shift[rows], atol=1e-10)
     assert np.abs(asym[rows]).max() > 1e-3      # the jitter makes the paper form's offset response nonzero
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_corrected_gradient_is_exact_on_a_disordered_set(dim):
+    """C_i^-1 sum (p_j - p_i) ... reproduces a linear field's gradient wherever the particles
+    are; the uncorrected forms err by O(jitter)."""
+    re = 2.1
+    x, nl, rows, _ = _setup(dim, re, jitter=0.25, seed=3)
+    coef = dim / lattice_constants(dim, re, 1.0).n0
+    a = np.array([1.5, -9810.0, 0.25])[:dim]
+    p = x @ a + 2000.0
+    errors = {}
+    for name, mode in ok.GRADIENT_MODES.items():
+        out = np.zeros_like(x)
+        ok.gradient(x, p, nl.nbr, nl.cnt, rows, re, coef, mode, out)
+        errors[name] = np.abs(out[rows] - a).max() / np.abs(a).max()
+    assert errors["corrected"] < 1e-12          # round-off of ~30 terms of size |a| p
+    assert min(errors["paper"], errors["pmin"]) > 1e-2
+
+
+def test_corrected_gradient_falls_back_where_neighbours_are_few():
+    """Two particles: C_i is singular, the kernel returns the plain difference form, finite."""
+    x = np.array([[0.0, 0.0], [1.0, 0.0]])
+    nl = NeighbourList(x.min(0) - 1, x.max(0) + 1, 2.1)
+    nl.build(x)
+    out = np.zeros_like(x)
+    coef = 2 / lattice_constants(2, 2.1, 1.0).n0
+    ok.gradient(x, np.array([0.0, 3.0]), nl.nbr, nl.cnt, np.arange(2), 2.1, coef, ok.GRADIENT_MODES["corrected"], out)
+    w = weight(np.array([1.0]), 2.1)[0]
+    np.testing.assert_allclose(out, [[3.0 * coef * w, 0.0], [3.0 * coef * w, 0.0]], rtol=1e-14)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_shift_restores_a_displaced_particle(dim):
+    """On a full lattice the shifting direction is zero; a particle moved off its site is
+    shifted back (against grad C, so -grad C points to the site), not past it."""
+    re = 2.1
+    x, nl, rows, _ = _setup(dim, re)
+    coef = dim / lattice_constants(dim, re, 1.0).n0
+    out = np.zeros_like(x)
+    ok.shift(x, nl.nbr, nl.cnt, rows, re, coef, np.inf, out)
+    np.testing.assert_allclose(out[rows], 0.0, atol=1e-12)
+    i = rows[len(rows) // 2]
+    offset = 0.1 * np.linspace(1.0, 0.5, dim)
+    x[i] += offset
+    ok.shift(x, nl.nbr, nl.cnt, np.array([i]), re, coef, np.inf, out)
+    step = -1e-3 * out[i]                     # shifting = 1e-3, l0 = 1
+    assert step @ offset < 0                  # back towards the site
+    assert np.linalg.norm(step) < 0.05 * np.linalg.norm(offset)
+
+
+def test_shift_drops_the_normal_component_under_a_surface():
+    """A particle in the top row of a lattice: the density gradient points into the fluid;
+    with the normal limit below |F| only its tangential part (zero here) is left."""
+    re = 2.1
+    x, nl, _, k = _setup(2, re)
+    coef = 2 / lattice_constants(2, re, 1.0).n0
+    top = np.flatnonzero((x[:, 1] == x[:, 1].max()) & (np.abs(x[:, 0] - k / 2) < 1))
+    out = np.zeros_like(x)
+    ok.shift(x, nl.nbr, nl.cnt, top, re, coef, np.inf, out)
+    assert out[top, 1].min() < -0.1 and np.abs(out[top, 0]).max() < 1e-12   # down, into the fluid
+    ok.shift(x, nl.nbr, nl.cnt, top, re, coef, 0.0, out)
+    np.testing.assert_allclose(out[top], 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -36,7 +36,8 @@ def tank_with_water(dim, l0, width, depth, height):
     ("wall_collision_distance", 0.0, "wall_collision_distance = 0.0"),
     ("skin", -0.1, "skin = -0.1"), ("dt_max", 0.0, "dt_max = 0.0"), ("amg_reuse", 0, "amg_reuse = 0"),
     ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"), ("wall_source", "walls", "wall_source = 'walls'"),
-    ("cavitation", "yes", "cavitation = 'yes'"),
+    ("cavitation", "yes", "cavitation = 'yes'"), ("shifting", -1e-3, "shifting = -0.001"),
+    ("shifting", 0.5, "shifting = 0.5"), ("shifting", True, "shifting = True"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -165,6 +166,34 @@ def test_hydrostatic_tank_long_run_is_stable():
     assert np.all((state.x[fluid] > 0) & (state.x[fluid] < [0.2, 0.2]))
     # kinetic energy decays: the last tenth's mean is below the first tenth's
     assert np.mean(ke[-1000:]) < np.mean(ke[:1000])
+
+
+def sliding_column_growth(gradient, steps=60, kick=0.01, **params):
+    """Water at rest (0.4 x 0.6 m, l0 = 0.04, 2D): the growth factor over ``steps`` steps of
+    1 ms of a vertical velocity ``kick`` (m/s) given to one interior column of particles,
+    measured against the same run without the kick."""
+    l0 = 0.04
+    parts = tank_with_water(2, l0, 0.4, 0.6, 0.76)
+    column = (parts.kind == FLUID) & (np.abs(parts.x[:, 0] - 0.18) < 1e-9) & (np.abs(parts.x[:, 1] - 0.3) < 0.2)
+    runs = []
+    for v in (0.0, kick):
+        start = Particles(parts.x, parts.kind, parts.v.copy(), parts.p)
+        start.v[column, 1] = v
+        solver = MPSSolver(start, MPSParams(l0=l0, dim=2, gradient=gradient, **params))
+        for _ in range(steps):
+            solver.step(1e-3)
+        runs.append(solver.particles.v[column, 1].mean())
+    return (runs[1] - runs[0]) / kick
+
+
+def test_a_sliding_column_grows_under_eq_4_as_printed():
+    """The p_j + p_i form of Eq 4 pushes neighbours apart with a force ~ p: a column of the
+    square lattice sliding along its neighbours is pushed further (measured: the kick grows
+    2.05-fold in 60 ms at this depth). The p_j - p_min and corrected forms have no such
+    force ~ p (measured 0.89 and 0.80: the divergence-free projection spreads the kick)."""
+    assert sliding_column_growth("paper") > 1.5
+    assert sliding_column_growth("pmin") < 1.0
+    assert sliding_column_growth("corrected", wall_pressure="mirror") < 1.0
 
 
 def test_resorting_keeps_the_callers_order():
