@@ -152,7 +152,9 @@ class MPSSolver:
 
     @property
     def ppe_pressure(self) -> np.ndarray:
-        """Pressure of the last PPE solve before negative values were clamped, Pa, original order."""
+        """Pressure of the last PPE solve before negative values were clamped, Pa, original order;
+        at the particles outside the PPE (ghosts, and walls and moving boundaries under
+        ``wall_pressure = 'mirror'``) the pressure interpolated from it after the clamp."""
         return self._original(self._p_ppe)
 
     @property
@@ -404,6 +406,7 @@ class MPSSolver:
         known = self._member.copy()
         known[dry] = False
         ok.ghost_pressure(x, p, known, nbr, cnt, self._ghosts, re_grad, rho, g, p)
+        self._p_ppe[self._ghosts] = p[self._ghosts]
 
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)

@@ -196,6 +196,20 @@ def test_a_sliding_column_grows_under_eq_4_as_printed():
     assert sliding_column_growth("corrected", wall_pressure="mirror") < 1.0
 
 
+def test_mirror_walls_report_their_interpolated_pressure():
+    """Under wall_pressure = 'mirror' the walls are not PPE rows; ppe_pressure (what the
+    coupling loads a body with) gives them the pressure interpolated from the water, not 0."""
+    l0, depth = 0.02, 0.2
+    parts = tank_with_water(2, l0, 0.2, depth, 0.3)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, wall_pressure="mirror"))
+    for _ in range(5):
+        solver.step()
+    floor = (parts.kind == WALL) & np.isclose(parts.x[:, 1], -l0 / 2) & (np.abs(parts.x[:, 0] - 0.1) < 0.05)
+    np.testing.assert_array_equal(solver.ppe_pressure[floor], solver.particles.p[floor])
+    # hydrostatic from the water (measured +4.5 % after these first 5 steps)
+    np.testing.assert_allclose(solver.ppe_pressure[floor], RHO_G * depth, rtol=0.06)
+
+
 def test_resorting_keeps_the_callers_order():
     l0 = 0.02
     parts = tank_with_water(2, l0, 0.2, 0.1, 0.2)
