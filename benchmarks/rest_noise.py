@@ -4,11 +4,14 @@ that should stay at rest grows (the open rest defect of the README's stability m
 The tank is that of ``hydrostatic-plate`` (0.4 m wide, water 0.6 m deep) with rigid
 walls, at rest on the lattice at t = 0. Every ``--every`` seconds it prints the fluid's
 kinetic energy (J, J/m in 2D), its RMS and largest particle speed (m/s) and where
-the fastest particle is (asserts nothing). ``--set NAME=VALUE`` changes an
-``MPSParams`` field (``gradient=pmin``, ``gamma=0.2``, ``dt_max=2.5e-4`` ...).
+the fastest particle is (asserts nothing); with ``--rows``, at the end, how far each
+row of the initial lattice has moved down on average and its mean pressure against
+rho g (H - y). ``--set NAME=VALUE`` changes an ``MPSParams`` field
+(``gradient=pmin``, ``gamma=0.2``, ``dt_max=2.5e-4`` ...).
 
     python benchmarks/rest_noise.py --dim 2 --l0 0.04 --t-end 1.0
     python benchmarks/rest_noise.py --dim 3 --l0 0.04 --t-end 1.2 --set gradient=pmin
+    python benchmarks/rest_noise.py --dim 3 --l0 0.04 --t-end 0.06 --set dt_max=1e-4 --rows
 """
 import argparse
 import dataclasses
@@ -36,6 +39,7 @@ def main():
     ap.add_argument("--t-end", type=float, default=1.0)
     ap.add_argument("--every", type=float, default=0.05)
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--rows", action="store_true", help="print each lattice row's settling at the end")
     args = ap.parse_args()
     fields = {f.name for f in dataclasses.fields(MPSParams)}
     extra = {}
@@ -61,6 +65,13 @@ def main():
                   f"rms speed {np.sqrt(np.mean(speed**2)):.4f}  max {speed.max():.3f} m/s "
                   f"at {np.round(state.x[k], 3).tolist()}", flush=True)
             next_print += args.every
+    if args.rows:
+        state = solver.particles
+        y0, y = particles.x[fluid, 1], state.x[fluid, 1]
+        for row in np.unique(np.round(y0, 9)):
+            sel = np.isclose(y0, row)
+            print(f"row at y = {row:.3f} m: moved {1e3 * np.mean(y[sel] - row):+.3f} mm, p {np.mean(state.p[fluid][sel]):8.1f} Pa "
+                  f"(rho g (H - y) {params.rho * 9.81 * (DEPTH - row):8.1f})")
 
 
 if __name__ == "__main__":
