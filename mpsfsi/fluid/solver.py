@@ -39,7 +39,7 @@ from . import ppe
 from .neighbours import NeighbourList
 from .operators import lattice_constants
 from .params import MPSParams, _fail
-from .particles import FLUID, KIND_NAMES, MOVING_KINDS, PPE_KINDS, Particles
+from .particles import FLUID, KIND_NAMES, MOVING, MOVING_KINDS, PPE_KINDS, WALL, Particles
 
 
 
@@ -153,8 +153,8 @@ class MPSSolver:
     @property
     def ppe_pressure(self) -> np.ndarray:
         """Pressure of the last PPE solve before negative values were clamped, Pa, original order;
-        at the particles outside the PPE (ghosts, and walls and moving boundaries under
-        ``wall_pressure = 'mirror'``) the pressure interpolated from it after the clamp."""
+        at the walls and moving boundaries under ``wall_pressure = 'mirror'`` (not PPE rows
+        then) the pressure interpolated from it after the clamp; 0 at the ghosts."""
         return self._original(self._p_ppe)
 
     @property
@@ -406,7 +406,8 @@ class MPSSolver:
         known = self._member.copy()
         known[dry] = False
         ok.ghost_pressure(x, p, known, nbr, cnt, self._ghosts, re_grad, rho, g, p)
-        self._p_ppe[self._ghosts] = p[self._ghosts]
+        mirrored = self._ghosts[np.isin(self._kind[self._ghosts], (WALL, MOVING))]
+        self._p_ppe[mirrored] = p[mirrored]
 
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)
