@@ -207,8 +207,8 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
                 j = nbr[i, s]
                 if dist2(x, i, j) < re * re and p[j] < base:
                     base = p[j]
-        g = np.zeros(dim)
-        c = np.zeros((dim, dim))
+        for d in range(dim):
+            out[i, d] = 0.0
         for s in range(cnt[i]):
             j = nbr[i, s]
             r2 = dist2(x, i, j)
@@ -216,14 +216,18 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
             if w > 0.0:
                 f = coef * (p[j] - base) / r2 * w
                 for d in range(dim):
-                    g[d] += f * (x[j, d] - x[i, d])
-                    if mode == 2:
+                    out[i, d] += f * (x[j, d] - x[i, d])
+        if mode == 2:
+            c = np.zeros((dim, dim))
+            for s in range(cnt[i]):
+                j = nbr[i, s]
+                r2 = dist2(x, i, j)
+                w = weight(np.sqrt(r2), re)
+                if w > 0.0:
+                    for d in range(dim):
                         for e in range(dim):
                             c[d, e] += coef * w * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e]) / r2
-        if mode == 2:
-            _solve_small(c, g, dim)
-        for d in range(dim):
-            out[i, d] = g[d]
+            _solve_small(c, out[i], dim)
 
 
 @njit

@@ -20,7 +20,10 @@ their fluid and wall neighbours, each shifted hydrostatically to the ghost's pos
 the PPE's mirror: a known inconsistency between the PPE and the gradient. The collision
 model and the clamping of negative pressures are on by default: without them a 2D
 tank at rest gains kinetic energy until particles escape (a surface particle drifts
-onto an interior one and is expelled by the 1/r of Eq 4), with them it settles.
+onto an interior one and is expelled by the 1/r of Eq 4), with them it settles. Water
+at rest on the initial square lattice is still not at rest under Eq 4 as printed: its
+pairwise push ~ p makes a column sliding along its neighbours unstable
+(``operator_kernels.gradient``; ``params.gradient = 'corrected'`` avoids it).
 
 The time step follows the CFL condition (Eq 20) with the fastest fluid particle's
 speed, but at least the free-fall speed over the fluid's initial height. The solver
