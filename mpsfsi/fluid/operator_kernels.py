@@ -139,7 +139,9 @@ GRADIENT_MODES = {"paper": 0, "pmin": 1, "corrected": 2}
 CORRECTION_MIN_DET = 0.3
 """The corrected gradient falls back to the plain difference form where det C_i is
 below this to the power D: a particle with fewer neighbours than a flat free surface
-leaves it (C_i = I on a full lattice, about diag(0.7, 0.5) under a flat surface in 2D)."""
+leaves it (C_i = I on a full lattice; in the top row under a flat surface, for
+re = 2.1 l0, diag(0.84, 0.5), det 0.42, in 2D and diag(0.83, 0.5, 0.83), det 0.35,
+in 3D)."""
 
 
 @njit_inline
@@ -183,10 +185,10 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
     field on any particle arrangement. Where det C_i < CORRECTION_MIN_DET^D (a splash
     with few neighbours) it is the uncorrected difference.
 
-    The p_j + p_i and p_j - p_min forms push particles apart in proportion to the
-    pressure: on a square lattice that makes a column of particles sliding along its
-    neighbours (or along a wall) unstable, at a rate ~ sqrt(p / rho) / l0. The
-    corrected form carries no such force.
+    The p_j + p_i form pushes particles apart in proportion to the pressure: on a
+    square lattice that makes a column of particles sliding along its neighbours (or
+    along a wall) unstable, at a rate ~ sqrt(p / rho) / l0. The p_j - p_min form pushes
+    them apart in proportion to p_i - p_min,i only; the corrected form not at all.
 
     Parameters
     ----------

@@ -71,15 +71,17 @@ class MPSParams:
     gradient : {'paper', 'pmin', 'corrected'}
         Eq 4 as printed (p_j + p_i), the p_j - p_min,i variant, or the corrected
         difference form, exact for a linear pressure field on any particle arrangement
-        (``operator_kernels.gradient``). The first two push particles apart in
+        (``operator_kernels.gradient``). Eq 4 as printed pushes particles apart in
         proportion to the pressure, which makes water at rest on the initial square
         lattice unstable (a column of particles sliding along its neighbours or a wall
-        gains speed at a rate ~ sqrt(p / rho) / l0); 'corrected' does not.
+        gains speed at a rate ~ sqrt(p / rho) / l0); 'corrected' does not, but it
+        conserves no momentum and does not push water off the walls (README,
+        "Stability at the extremes").
     shifting : float >= 0
         Particle shifting: after the corrector every fluid particle off the free surface
         moves by -shifting l0^2 <grad C>, Eq 4 applied to a unit concentration C
-        (``operator_kernels.shift``; its velocity is kept). 0: off. A small value (1e-3) removes the checkerboard arrangement that
-        the corrected gradient cannot see.
+        (``operator_kernels.shift``; its velocity is kept). 0: off. A small value
+        (1e-3) delays the checkerboard that the corrected gradient cannot see.
     clamp_negative_pressure : bool
         Set negative PPE pressures to zero before the gradient (Koshizuka's MPS code).
     cavitation : bool
@@ -177,9 +179,10 @@ class MPSParams:
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")
-        if not (isinstance(self.shifting, (int, float)) and not isinstance(self.shifting, bool) and 0 <= self.shifting <= 0.1):
-            _fail("shifting", self.shifting, "must be a number in [0, 0.1] (1e-3 is enough against the "
-                  "checkerboard; larger values move the particles more than the flow does)")
+        number = isinstance(self.shifting, (int, float)) and not isinstance(self.shifting, bool)
+        if not (number and 0 <= self.shifting <= 0.1):
+            _fail("shifting", self.shifting, "must be a number in [0, 0.1] (1e-3 delays the corrected "
+                  "gradient's checkerboard; larger values move the particles more than the flow does)")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
             _fail("compressibility", self.compressibility, "must be a finite number >= 0")
         for name in ("collision_distance", "wall_collision_distance"):
