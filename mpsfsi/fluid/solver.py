@@ -245,6 +245,7 @@ class MPSSolver:
         self._moving = np.flatnonzero(np.isin(kind, MOVING_KINDS))
         self._member = np.isin(kind, PPE_KINDS if self.params.wall_pressure == "ppe" else (FLUID,))
         self._ghosts = np.flatnonzero(~self._member)
+        self._mirrored = self._ghosts[np.isin(kind[self._ghosts], (WALL, MOVING))]   # walls outside the PPE
         self._members = np.flatnonzero(self._member)
         self._row_of = np.full(len(kind), -1, np.int64)
         self._row_of[self._members] = np.arange(len(self._members))
@@ -409,8 +410,7 @@ class MPSSolver:
         known = self._member.copy()
         known[dry] = False
         ok.ghost_pressure(x, p, known, nbr, cnt, self._ghosts, re_grad, rho, g, p)
-        mirrored = self._ghosts[np.isin(self._kind[self._ghosts], (WALL, MOVING))]
-        self._p_ppe[mirrored] = p[mirrored]
+        self._p_ppe[self._mirrored] = p[self._mirrored]
 
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)
