@@ -345,6 +345,8 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
             clear_checkpoints(out)
         try:
             with run.interruptible(), _blas_threads(model):
+                if resume is None:
+                    _settle(model, progress)
                 steps = loop(run, progress)
         except (DivergenceError, ValueError) as err:
             # the samples recorded before the failure, for the caller to keep
@@ -353,6 +355,17 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         run.checkpoint()
         wall_before = run.wall_before
     return _result(scene, model, rec, wall_before + time.perf_counter() - t0, steps)
+
+
+def _settle(model: Model, progress: bool) -> None:
+    """Let the scene's water settle (``Fluid.settle`` s) at the run's fluid step before t = 0."""
+    fl = model.scene.fluid
+    if fl is None or fl.settle == 0:
+        return
+    f = model.fluid
+    dt = min(model.scene.dt, f.stable_dt())
+    with tqdm(total=max(1, int(round(fl.settle / dt))), disable=not progress, desc="settling", unit="step") as bar:
+        f.settle(fl.settle, fl.settle_damping, dt, callback=lambda solver, info: bar.update())
 
 
 def _result(scene: Scene, model: Model, rec: _Recorder, wall_time: float, steps: int) -> Result:

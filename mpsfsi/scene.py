@@ -327,12 +327,22 @@ class Fluid:
     blocks : tuple of FluidBlock
     tank : Tank
     walls : tuple of Wall
+    settle : float, s
+        Physical time the water is given to come to rest before t = 0, with the bodies
+        held in their initial position and its velocity damped
+        (:meth:`~mpsfsi.fluid.MPSSolver.settle`): the run then starts from the
+        discrete equilibrium of the scheme, not from the lattice, whose top rows sink
+        (by 2.5 mm in 0.06 s at l0 = 0.04). 0: start from the lattice.
+    settle_damping : float, s
+        Decay time of the water's velocity while it settles.
     """
 
     params: MPSParams
     blocks: tuple[FluidBlock, ...]
     tank: Tank
     walls: tuple[Wall, ...] = ()
+    settle: float = 0.0
+    settle_damping: float = 0.01
 
     def __post_init__(self):
         dim, l0 = self.params.dim, self.params.l0
@@ -348,6 +358,10 @@ class Fluid:
                 _fail("fluid.params.l0", l0, f"is larger than {name} ({min(size):g} m); use l0 <= {min(size):g}")
         if not self.blocks:
             _fail("fluid.blocks", self.blocks, "a fluid needs at least one block of water")
+        if not (0 <= self.settle < math.inf):
+            _fail("fluid.settle", self.settle, "must be a finite time >= 0 (s)")
+        if not (0 < self.settle_damping < math.inf):
+            _fail("fluid.settle_damping", self.settle_damping, "must be a finite time > 0 (s)")
         if not (100.0 <= self.params.rho <= 2e4):
             _fail("fluid.params.rho", self.params.rho, "is outside 100..20,000 kg/m3: give the density in kg/m3 "
                   "(water: 1000, not 1.0)")

@@ -31,6 +31,13 @@ def test_fluid_outside_the_tank():
         water(block=((0.0, 0.0, 0.0), (0.6, 0.6, 0.4)))
 
 
+@pytest.mark.parametrize("field, value", [("settle", -0.1), ("settle", float("inf")), ("settle_damping", 0.0)])
+def test_bad_settling(field, value):
+    with pytest.raises(ValueError, match=rf"fluid.{field} = {value}"):
+        Fluid(MPSParams(l0=0.02, dim=3), (FluidBlock((0.0, 0.0, 0.0), (0.4, 0.6, 0.4)),),
+              Tank((0.0, 0.0, 0.0), (0.4, 0.8, 0.4)), **{field: value})
+
+
 def test_l0_larger_than_a_block():
     with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.2: is larger than blocks\[0\]"):
         water(l0=0.2, block=((0.0, 0.0, 0.0), (0.1, 0.6, 0.4)))

@@ -479,6 +479,55 @@ class MPSSolver:
             if callback is not None:
                 callback(self, info)
 
+    def settle(self, duration: float, damping_time: float, dt: float, callback=None) -> int:
+        """Let the fluid come to rest against its boundaries, then restart the clock at 0.
+
+        Steps of ``dt`` over ``duration``, each followed by u <- u exp(-dt / tau) for the
+        fluid particles (``tau = damping_time``): a damped motion that takes the
+        lattice the seeding gives (top rows unsupported by the p = 0 they carry, Eqs
+        10-11) to the discrete equilibrium of Eqs 4-8 with its pressure. At the end,
+        the fluid's velocities are zero, ``time`` and ``n_steps`` are 0; the positions,
+        pressure and neighbour lists are those of the settled state. The moving
+        boundaries keep the positions and velocities last prescribed.
+
+        Parameters
+        ----------
+        duration : float, s
+            Physical time of settling.
+        damping_time : float, s
+            Decay time tau of the fluid's velocity.
+        dt : float, s
+            Its time step: that of the run to follow. The equilibrium depends on it
+            (through the 1/dt^2 of Eq 8's number-density term): water settled at 2.3e-3 s
+            and then stepped at 1e-4 s sinks again (the hydrostatic plate at l0 = 0.04
+            loses 0.78 J of potential energy, as much as from the lattice).
+        callback : callable, optional
+            Called as ``callback(solver, info)`` after every step (as in :meth:`run`).
+
+        Returns
+        -------
+        int
+            Steps taken.
+
+        Raises
+        ------
+        ValueError
+            A bad argument; as :meth:`step`.
+        """
+        for name, value in (("duration", duration), ("damping_time", damping_time), ("dt", dt)):
+            if not (isinstance(value, (int, float)) and 0 < value < math.inf):
+                _fail(f"settle.{name}", value, "must be a finite number > 0 (s)")
+        steps = max(1, int(round(duration / dt)))
+        decay = math.exp(-dt / damping_time)
+        for _ in range(steps):
+            info = self.step(dt)
+            self._v[self._fluid] *= decay
+            if callback is not None:
+                callback(self, info)
+        self._v[self._fluid] = 0.0
+        self.time, self.n_steps = 0.0, 0
+        return steps
+
     def _check(self, step: int) -> None:
         """Raise on a NaN or a particle outside the domain, naming the particle and the step."""
         advice = (f"reduce the Courant number (params.courant = {self.params.courant}) or pass a "

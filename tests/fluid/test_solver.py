@@ -168,6 +168,28 @@ def test_hydrostatic_tank_long_run_is_stable():
     assert np.mean(ke[-1000:]) < np.mean(ke[:1000])
 
 
+def test_settled_water_stays_where_it_settled():
+    """Water seeded on the lattice is not at the scheme's equilibrium: over 50 ms its potential
+    energy changes by 0.032 J/m (2D, l0 = 0.02, 0.2 m deep). Settled for 0.2 s at the same step
+    first, it changes by 0.0036 J/m (measured); settle() hands over a fluid at rest at t = 0."""
+    l0, dt = 0.02, 1e-3
+    change = []
+    for duration in (0.0, 0.2):
+        solver = MPSSolver(tank_with_water(2, l0, 0.2, 0.2, 0.3), MPSParams(l0=l0, dim=2))
+        if duration:
+            steps = []
+            assert solver.settle(duration, 0.01, dt, callback=lambda s, info: steps.append(info["dt"])) == 200
+            assert steps == [dt] * 200
+            assert solver.time == 0.0 and solver.n_steps == 0 and solver.kinetic_energy() == 0.0
+        pe = solver.potential_energy()
+        for _ in range(50):
+            solver.step(dt)
+        change.append(abs(solver.potential_energy() - pe))
+    assert change[1] < 0.25 * change[0]
+    with pytest.raises(ValueError, match="settle.damping_time = 0"):
+        solver.settle(0.1, 0, dt)
+
+
 def sliding_column_growth(gradient, steps=60, kick=0.01, **params):
     """Water at rest (0.4 x 0.6 m, l0 = 0.04, 2D): the growth factor over ``steps`` steps of
     1 ms of a vertical velocity ``kick`` (m/s) given to one interior column of particles,
