@@ -132,10 +132,11 @@ def test_fluid_restart_with_a_reused_hierarchy_is_bitwise_when_built_from_sorted
 
 
 def test_coupled_restart_is_bitwise_when_built_from_sorted_indices(tmp_path, monkeypatch, sorted_amg):
-    # 30 CSS cycles (k = 1) of the reduced water column on the plate, interrupted after 12
-    scene = mpsfsi.build_scene("hydrostatic-plate", l0=0.04, dt=1e-4, t_end=0.003)
+    # 30 CSS cycles (k = 1) of the reduced water column on the plate, after 20 steps of
+    # settling, interrupted after 12 cycles: the resumed run does not settle again
+    scene = mpsfsi.build_scene("hydrostatic-plate", l0=0.04, dt=1e-4, t_end=0.003, settle=0.002)
     full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
-    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, 12)
+    resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, 20 + 12, position=12)
     for name in ("x", "v", "p"):
         assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
     a, b = full.model.structures["plate"], resumed.model.structures["plate"]
