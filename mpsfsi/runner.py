@@ -109,6 +109,7 @@ class _Recorder:
             if model.fluid is not None:
                 self.writers["particles"] = SeriesWriter(out, "particles")
         self.loads: dict[str, np.ndarray] = {}
+        self.passed_under: dict[str, np.ndarray] = {}   # LeakProbe name -> fluid particles that went under
         self.frame_due = _Sampler(model.scene.frame_interval)
 
     def record(self, t: float, final: bool = False) -> None:
@@ -149,7 +150,8 @@ class _Recorder:
                 from mpsfsi.fluid import FLUID
 
                 x = fluid_state.x[fluid_state.kind == FLUID]
-                row[f"{probe.name}_n"] = m.interfaces[probe.body].leaked(x)
+                under = self.passed_under.setdefault(probe.name, np.zeros(len(x), bool))
+                row[f"{probe.name}_n"] = m.interfaces[probe.body].leaked(x, under)
         for name, f in self.loads.items():
             comps = m.structures[name].basis.split_indices()
             row.update({f"{name}_fluid_force_{c}": float(f[idx].sum()) for c, idx in zip("xyz", comps)})
@@ -183,12 +185,15 @@ class _Recorder:
                 "number_density": f.number_density, "free_surface": f.free_surface}))
 
     def state(self) -> dict:
-        """Rows, frames written and frame schedule, for a checkpoint."""
+        """Rows, frames written and frame schedule, leak probes' memory, for a checkpoint."""
         return {"rows": [dict(r) for r in self.rows], "next_frame": self.frame_due.next,
-                "frames": {name: list(w.frames) for name, w in self.writers.items()}}
+                "frames": {name: list(w.frames) for name, w in self.writers.items()},
+                "passed_under": {name: a.copy() for name, a in self.passed_under.items()}}
 
     def restore(self, state: dict) -> None:
         self.rows = [dict(r) for r in state["rows"]]
+        # (absent from the checkpoints of earlier versions: the memory then starts empty)
+        self.passed_under = {name: a.copy() for name, a in state.get("passed_under", {}).items()}
         self.frame_due.next = state["next_frame"]
         for name, frames in state["frames"].items():
             if name in self.writers:

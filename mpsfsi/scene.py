@@ -438,7 +438,8 @@ class LeakProbe:
     Counts fluid particles behind the far (second ghost) layer of the body's
     interface particles, right behind it (within 2 l0 of one of them) and more
     than 2 l0 above its lowest wall-layer particle, where no water can be unless
-    it passed through the body (water flowing under a gate's free end stays below).
+    it passed through the body; but not those found right behind it lower down at
+    an earlier sample (water that flowed under a gate's free end and rose behind it).
 
     Parameters
     ----------

@@ -237,32 +237,42 @@ class Interface:
             return self.K27 @ nodal + self.fallback27 @ (self.P @ field).reshape(3, -1).T
         return (self.P @ field).reshape(3, -1).T
 
-    def leaked(self, x_fluid: np.ndarray) -> int:
+    def leaked(self, x_fluid: np.ndarray, passed_under: np.ndarray | None = None) -> int:
         """How many of the fluid particles ``x_fluid`` got through the body.
 
-        A particle counts when its nearest far-layer (second ghost) interface particle
-        is within 2 l0 and the particle is behind it along the current fibre, more than
-        2 l0 above the lowest wall-layer particle (see :class:`~mpsfsi.scene.LeakProbe`).
+        A particle is right behind the body when its nearest far-layer (second ghost)
+        interface particle is within 2 l0 and the particle is behind it along the current
+        fibre. It counts when it is there more than 2 l0 above the lowest wall-layer
+        particle and has not been there lower down before (see
+        :class:`~mpsfsi.scene.LeakProbe`).
 
         Parameters
         ----------
         x_fluid : ndarray, shape (m, D), m
             Positions of the fluid particles.
+        passed_under : ndarray of bool, shape (m,), optional
+            The particles found right behind the body lower down at earlier calls, set
+            here for those found there now: water that flowed under a free end and
+            rose behind it. Without it, every particle high up behind the body counts.
 
         Returns
         -------
         int
-            Number of fluid particles behind the body.
+            Number of fluid particles that got through the body.
         """
         d = self.dim
         x = self.positions()[:, :d]
         far = np.nonzero(self.layer == LAYERS - 1)[0]
         n = self.normals()[far, :d]
+        dist, j = cKDTree(x[far]).query(x_fluid, distance_upper_bound=2 * self.l0)
+        behind = np.isfinite(dist)
+        k = np.flatnonzero(behind)
+        behind[k] = np.einsum("ij,ij->i", x_fluid[k] - x[far][j[k]], n[j[k]]) < 0
         above = x_fluid[:, 1] > x[self.wall, 1].min() + 2 * self.l0
-        dist, j = cKDTree(x[far]).query(x_fluid[above], distance_upper_bound=2 * self.l0)
-        near = np.isfinite(dist)
-        behind = np.einsum("ij,ij->i", x_fluid[above][near] - x[far][j[near]], n[j[near]]) < 0
-        return int(np.count_nonzero(behind))
+        if passed_under is None:
+            return int(np.count_nonzero(behind & above))
+        passed_under |= behind & ~above
+        return int(np.count_nonzero(behind & above & ~passed_under))
 
     # --- forces ---------------------------------------------------------------
     def nodal_forces(self, p_wall: np.ndarray) -> np.ndarray:

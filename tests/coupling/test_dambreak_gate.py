@@ -72,6 +72,13 @@ def test_leak_probe_counts_only_water_behind_the_gate(model):
     under_the_tip = [0.1 + 3 * l0 + 0.2 * l0, 0.005]
     assert itf.leaked(np.array([behind])) == 1
     assert itf.leaked(np.array([upstream, under_the_tip])) == 0
+    # water that flowed under the free end and then rose behind the gate is not a leak;
+    # a particle seen high up behind it without passing under is
+    under = np.zeros(2, bool)
+    assert itf.leaked(np.array([under_the_tip, upstream]), under) == 0
+    np.testing.assert_array_equal(under, [True, False])
+    assert itf.leaked(np.array([behind, behind]), under) == 1
+    np.testing.assert_array_equal(under, [True, False])
 
 
 def test_gate_2d_opens_without_leaking():
