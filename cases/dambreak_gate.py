@@ -39,7 +39,7 @@ _BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, mode="fluid-substeps", sc
              element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
              rho_water=1000.0, nu_water=1e-6, courant=0.2, re_lap=3.1, gradient="pmin", gamma=0.01,
              wall_source="none", clamp_load=False, cavitation=True, freeze=True,
-             output_interval=0.002, frame_interval=0.02, layout="full", settle=0.0)
+             output_interval=0.002, frame_interval=0.02, layout="full", settle=0.0, settle_damping=0.01)
 PRESETS = {
     "coarse-2d": dict(_BASE, dim=2),
     "coarse": dict(_BASE),
@@ -121,7 +121,8 @@ def scene(p: dict) -> Scene:
     (z0, z1), sides = column(p)
     water = FluidBlock((0.0, 0.0, z0)[:dim], (x0, p["water_height"], z1)[:dim])
     sides = tuple(Wall((0.0, 0.0, a), (x0, p["tank_height"], b)) for a, b in sides)
-    fluid = Fluid(params, (water,), tank, walls=(wall,) + sides, settle=p["settle"])
+    fluid = Fluid(params, (water,), tank, walls=(wall,) + sides,
+                  settle=p["settle"], settle_damping=p["settle_damping"])
     points = probe_points(p)
     probes = tuple(PointProbe(n, "gate", pt) for n, pt in points.items()) + (LeakProbe("leak", "gate"),)
     if dim == 3:  # the cross-sections through the probes (Fig 28)

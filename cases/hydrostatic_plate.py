@@ -27,7 +27,7 @@ from mpsfsi.theory import flexural_rigidity, kirchhoff_center_deflection
 G = 9.81
 _BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape",
              rho_water=1000.0, courant=0.2, beta2=2e-5,
-             gradient="paper", wall_pressure="ppe", shifting=0.0, settle=0.0)
+             gradient="paper", wall_pressure="ppe", shifting=0.0, settle=0.0, settle_damping=0.01)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.02, dt=5e-5),
@@ -54,7 +54,7 @@ def scene(p: dict) -> Scene:
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"])
     top = round(1.25 * H / l0) * l0
     fluid = Fluid(params, (FluidBlock((0.0, 0.0, 0.0), (a, H, b)),), Tank((0.0, 0.0, 0.0), (a, top, b)),
-                  settle=p["settle"])
+                  settle=p["settle"], settle_damping=p["settle_damping"])
     centre = PointProbe("center", "plate", (a / 2, -p["h"] / 2, b / 2))
     return Scene(bodies=(plate,), fluid=fluid, probes=(centre,),
                  coupling=Coupling(k=p["k"], transfer=p["transfer"]), dt=p["dt"], t_end=p["t_end"],
