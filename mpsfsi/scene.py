@@ -334,7 +334,9 @@ class Fluid:
         discrete equilibrium of the scheme, not from the lattice, whose top rows sink
         (by 2.5 mm in 0.06 s at l0 = 0.04). 0: start from the lattice.
     settle_damping : float, s
-        Decay time of the water's velocity while it settles.
+        Decay time of the water's velocity while it settles. Where a motion of the
+        water at rest grows faster than 1 / ``settle_damping`` (Eq 4 as printed at
+        fine spacing: the README's rest defect), the water leaves the settling moving.
     """
 
     params: MPSParams
