@@ -45,7 +45,7 @@ PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8),
     "paper": dict(_BASE, l0=0.00125, nx=3, ny=41, nz=16, dt=5e-5),
-    "experiment": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8, thickness=0.005),
+    "experiment": dict(_BASE, l0=0.0025, nx=2, ny=41, nz=8, thickness=0.005, dt=5e-5),
 }
 """``coarse-2d``: the 2D scene at l0 = 5 mm, gate 1 x 16 HexS2 (what ``mpsfsi run``
 runs: a few minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
@@ -53,7 +53,8 @@ runs: a few minutes on 2 cores); ``coarse``: the same in 3D, gate 1 x 16 x 4;
 (732,240 fluid particles in 3D: an overnight run) at dt = 5e-5 s (the paper's 1e-4 s
 exceeds the CFL limit of Eq 20 at C = 0.2 once the jet under the gate passes 2.5 m/s:
 at t = 0.067 s in 2D); ``experiment``: the medium preset with the experiment's 5 mm
-gate. ``--set dim=2`` gives the 2D scene of any preset.
+gate at dt = 5e-5 s (at 1e-4 s its jet passes the CFL limit at t = 0.243 s in 2D).
+``--set dim=2`` gives the 2D scene of any preset.
 
 The numerical fluid parameters are those of the ``dambreak`` case (Laplacian radius
 3.1 l0, p_j - p_min gradient), with which the free dam break is stable; the gap
