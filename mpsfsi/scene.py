@@ -358,6 +358,10 @@ class Fluid:
                 _fail(f"fluid.{name}.hi", box.hi, f"must exceed lo = {box.lo} along every axis")
             if min(size) < l0 * (1 - 1e-9):
                 _fail("fluid.params.l0", l0, f"is larger than {name} ({min(size):g} m); use l0 <= {min(size):g}")
+        rows = [(h - lo) / l0 for lo, h in zip(t_lo, t_hi)]
+        if any(abs(r - round(r)) > 1e-6 for r in rows):
+            _fail("fluid.tank.hi", t_hi, f"the tank's inner size {[h - lo for lo, h in zip(t_lo, t_hi)]} must be a "
+                  f"whole number of l0 = {l0} along every axis (walls and water share one lattice)")
         if not self.blocks:
             _fail("fluid.blocks", self.blocks, "a fluid needs at least one block of water")
         if not (0 <= self.settle < math.inf):

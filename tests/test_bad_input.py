@@ -38,6 +38,12 @@ def test_bad_settling(field, value):
               Tank((0.0, 0.0, 0.0), (0.4, 0.8, 0.4)), **{field: value})
 
 
+def test_tank_not_a_whole_number_of_l0():
+    # the dam-break tank 4L x 3L at l0 = L / 14.6 (a preset that once failed only when seeded)
+    with pytest.raises(ValueError, match=r"fluid.tank.hi = .*must be a whole number of l0 = 0.01"):
+        water(l0=0.01, block=((0.0, 0.0, 0.0), (0.146, 0.292, 0.07)), tank=((0.0, 0.0, 0.0), (0.584, 0.438, 0.07)))
+
+
 def test_l0_larger_than_a_block():
     with pytest.raises(ValueError, match=r"fluid.params.l0 = 0.2: is larger than blocks\[0\]"):
         water(l0=0.2, block=((0.0, 0.0, 0.0), (0.1, 0.6, 0.4)))

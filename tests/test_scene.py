@@ -110,3 +110,22 @@ def test_missing_scene_file():
 def test_scene_from_dict_unknown_top_level_key():
     with pytest.raises(ValueError, match="unknown key 'bodys'; did you mean 'bodies'"):
         scene_from_dict({"bodys": []})
+
+
+def _every_preset():
+    import cases
+    from mpsfsi.case import load_case
+
+    return [(name, preset) for name in cases.CASES for preset in load_case(name).PRESETS]
+
+
+@pytest.mark.parametrize("name, preset", _every_preset())
+def test_every_preset_of_every_case_is_a_valid_scene(name, preset):
+    """Scene validation runs on construction: a preset that cannot be seeded (a tank that is
+    not a whole number of l0, a block outside its tank, ...) fails here, not hours into a
+    user's run."""
+    from mpsfsi import build_scene
+
+    scene = build_scene(name, preset)
+    assert scene.bodies or scene.fluid is not None
+    assert scene.analysis == "static" or scene.t_end > 0
