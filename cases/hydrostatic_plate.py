@@ -27,7 +27,7 @@ from mpsfsi.theory import flexural_rigidity, kirchhoff_center_deflection
 G = 9.81
 _BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape",
              rho_water=1000.0, courant=0.2, beta2=2e-5,
-             gradient="paper", wall_pressure="ppe", shifting=0.0, settle=0.0, settle_damping=0.01)
+             gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero", settle=0.0, settle_damping=0.01)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.02, dt=5e-5),
@@ -51,7 +51,8 @@ def scene(p: dict) -> Scene:
     plate = type(plate)(**{**plate.__dict__, "pressure": (), "rayleigh": (0.0, p["beta2"])})  # fluid loads it
     a, b, H, l0 = p["a"], p["b"], p["water_depth"], p["l0"]
     params = MPSParams(l0=l0, dim=3, rho=p["rho_water"], courant=p["courant"], dt_max=p["dt"],
-                       gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"])
+                       gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
+                       surface_pressure=p["surface_pressure"])
     top = round(1.25 * H / l0) * l0
     fluid = Fluid(params, (FluidBlock((0.0, 0.0, 0.0), (a, H, b)),), Tank((0.0, 0.0, 0.0), (a, top, b)),
                   settle=p["settle"], settle_damping=p["settle_damping"])

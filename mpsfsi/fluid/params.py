@@ -13,6 +13,7 @@ def _fail(name: str, value, why: str):
 
 
 GRADIENTS = ("paper", "pmin", "corrected")
+SURFACE_PRESSURES = ("zero", "hydrostatic")
 WALL_PRESSURES = ("mirror", "ppe")
 WALL_SOURCES = ("all", "none")
 
@@ -77,6 +78,15 @@ class MPSParams:
         gains speed at a rate ~ sqrt(p / rho) / l0); 'corrected' does not, but it
         conserves no momentum and does not push water off the walls (README,
         "Stability at the extremes").
+    surface_pressure : {'zero', 'hydrostatic'}
+        The Dirichlet value of a free-surface particle (Eqs 10-11): p = 0 (the paper), or
+        the hydrostatic pressure l0 / 2 below the free surface, which lies l0 / 2 beyond
+        the particle's centre: p_i = max(0, -rho (l0 / 2) g . n_i), n_i = -F_i / |F_i| the
+        outward normal (Eq 11). With p = 0 at the centres the pressure of water at rest
+        is short by rho |g| l0 / 2 throughout (its load on a floor by l0 / (2 H)); with
+        'hydrostatic' it is not, while water in free fall, whose surface pressure is 0,
+        gets at most that much at its upper surface. 2D only: in 3D the water at the
+        tank's top edges, where the walls above the water tilt F, is driven off.
     shifting : float >= 0
         Particle shifting: after the corrector every fluid particle off the free surface
         moves by -shifting l0^2 <grad C>, Eq 4 applied to a unit concentration C
@@ -130,6 +140,7 @@ class MPSParams:
     wall_source: str = "all"
     amg_reuse: int = 20
     gradient: str = "paper"
+    surface_pressure: str = "zero"
     shifting: float = 0.0
     clamp_negative_pressure: bool = True
     cavitation: bool = False
@@ -176,6 +187,11 @@ class MPSParams:
             _fail("wall_source", self.wall_source, f"must be one of {', '.join(WALL_SOURCES)}")
         if self.gradient not in GRADIENTS:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
+        if self.surface_pressure not in SURFACE_PRESSURES:
+            _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
+        if self.surface_pressure == "hydrostatic" and self.dim == 3:
+            _fail("surface_pressure", self.surface_pressure, "is 2D only (in 3D the water at a tank's top edges is "
+                  "driven off: the walls above the water tilt the normal of Eq 11); use 'zero'")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")

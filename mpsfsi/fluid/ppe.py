@@ -103,6 +103,16 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
     return rho_dt * out
 
 
+def dirichlet_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, p_fixed: np.ndarray,
+                  diag_surface: float, out: np.ndarray) -> None:
+    """Put the surface rows' Dirichlet values ``p_fixed`` (Pa, shape (n,)) into the right-hand
+    side ``out`` (Pa/m2, shape (m,)) of the matrix of :func:`assemble`: ``diag_surface p_fixed``
+    at a surface row, the neighbours' share at the others (``ppe_kernels.dirichlet_source``)."""
+    pk.dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out)
+    on = surface[rows]
+    out[on] = diag_surface * p_fixed[rows[on]]
+
+
 @dataclass(frozen=True)
 class PPEResult:
     """Outcome of a pressure solve.

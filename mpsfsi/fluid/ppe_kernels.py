@@ -122,6 +122,41 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
 
 
 @njit
+def dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out):
+    """Add the known pressures of Dirichlet neighbours to the rows off the free surface.
+
+    Row k (particle i off the surface) gets out[k] += sum_j c W(r_ij) p_fixed[j] over its
+    member neighbours j on the surface: the part of Eq 6 that :func:`fill_matrix` leaves
+    out of the matrix, for surface values other than 0.
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, row_of, surface, re
+        See :func:`count_entries`.
+    coef : float, 1/m2
+        2 D / (lambda n0) of Eq 6.
+    p_fixed : ndarray, shape (n,), Pa
+        The Dirichlet value of each surface particle.
+    out : ndarray, shape (m,), Pa/m2, in/out
+    """
+    dim = x.shape[1]
+    for k in prange(len(rows)):
+        i = rows[k]
+        if surface[i]:
+            continue
+        acc = 0.0
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            if row_of[j] < 0 or not surface[j] or p_fixed[j] == 0.0:
+                continue
+            r2 = 0.0
+            for d in range(dim):
+                r2 += (x[j, d] - x[i, d]) ** 2
+            acc += coef * weight(np.sqrt(r2), re) * p_fixed[j]
+        out[k] += acc
+
+
+@njit
 def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out):
     """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
 

@@ -378,10 +378,20 @@ class MPSSolver:
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
         b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
-        b[surf] = 0.0
+        p_fixed = np.zeros(len(x))
+        if P.surface_pressure == "hydrostatic":
+            at = np.flatnonzero(self._surface & ppe_surface & fluid)   # not the rows in tension
+            f_at = asym[at]
+            size = np.linalg.norm(f_at, axis=1)
+            # -rho (l0/2) g.n with n = -F/|F|; none where F is too small to give a normal (Eq 10 alone)
+            head = 0.5 * rho * P.l0 * (f_at @ g) / np.maximum(size, 1e-300)
+            p_fixed[at] = np.where(size > 0.1 * self.grad.f0, np.maximum(head, 0.0), 0.0)
+            ppe.dirichlet_rhs(*args, p_fixed, coef_lap * self.lap.n0, b)
+        else:
+            b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
-        guess = np.where(surf, 0.0, self._p[m])
+        guess = np.where(surf, p_fixed[m], self._p[m])
         passes = 1
         if P.cavitation and self.frozen is None:
             touched = self._walls_near(fluid)
@@ -402,7 +412,7 @@ class MPSSolver:
         inner = m[~surf]
         self.switches = tuple(self._original(a) for a in (dry, ppe_surface))
         p = self._p
-        p[:] = 0.0
+        p[:] = p_fixed
         p[inner] = result.p[~surf]
         self._p_ppe = p.copy()
         if P.clamp_negative_pressure:

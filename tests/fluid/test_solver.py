@@ -38,11 +38,17 @@ def tank_with_water(dim, l0, width, depth, height):
     ("wall_pressure", "dirichlet", "wall_pressure = 'dirichlet'"), ("wall_source", "walls", "wall_source = 'walls'"),
     ("cavitation", "yes", "cavitation = 'yes'"), ("shifting", -1e-3, "shifting = -0.001"),
     ("shifting", 0.5, "shifting = 0.5"), ("shifting", True, "shifting = True"),
+    ("surface_pressure", "half", "surface_pressure = 'half'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
     with pytest.raises(ValueError, match=match):
         MPSParams(**kwargs)
+
+
+def test_the_hydrostatic_surface_value_is_refused_in_3d():
+    with pytest.raises(ValueError, match="surface_pressure = 'hydrostatic': is 2D only"):
+        MPSParams(l0=0.01, dim=3, surface_pressure="hydrostatic")
 
 
 def test_bad_solver_inputs():
@@ -166,6 +172,19 @@ def test_hydrostatic_tank_long_run_is_stable():
     assert np.all((state.x[fluid] > 0) & (state.x[fluid] < [0.2, 0.2]))
     # kinetic energy decays: the last tenth's mean is below the first tenth's
     assert np.mean(ke[-1000:]) < np.mean(ke[:1000])
+
+
+def test_the_hydrostatic_surface_value_puts_the_surface_where_it_is():
+    """Water at rest under the corrected gradient (2D, 10 rows): with p = 0 at the surface
+    particles' centres, l0 / 2 below the free surface, the whole column is short by
+    rho g l0 / 2 (5 % of rho g H; measured floor -4.1 %, profile RMS 4.1 %); with the
+    hydrostatic surface value it is not (measured +0.86 % and 0.89 %)."""
+    common = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3)
+    zero = settle(2, 0.02, 0.2, 0.2, 0.6, **common)
+    head = settle(2, 0.02, 0.2, 0.2, 0.6, surface_pressure="hydrostatic", **common)
+    assert zero[0] - 1 < -0.03
+    assert head[0] == pytest.approx(1.0, abs=0.015)
+    assert head[1] < 0.02 < zero[1]
 
 
 def test_settled_water_stays_where_it_settled():
