@@ -105,9 +105,22 @@ def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, flu
 
 def dirichlet_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, p_fixed: np.ndarray,
                   diag_surface: float, out: np.ndarray) -> None:
-    """Put the surface rows' Dirichlet values ``p_fixed`` (Pa, shape (n,)) into the right-hand
-    side ``out`` (Pa/m2, shape (m,)) of the matrix of :func:`assemble`: ``diag_surface p_fixed``
-    at a surface row, the neighbours' share at the others (``ppe_kernels.dirichlet_source``)."""
+    """Put the surface rows' Dirichlet values into the right-hand side of :func:`assemble`'s matrix.
+
+    ``diag_surface p_fixed`` at a surface row, the neighbours' share at the others
+    (``ppe_kernels.dirichlet_source``).
+
+    Parameters
+    ----------
+    x, nbr, cnt, rows, row_of, surface, re, coef
+        See :func:`assemble`.
+    p_fixed : ndarray, shape (n,), Pa
+        The Dirichlet value of each surface particle.
+    diag_surface : float, 1/m2
+        Diagonal of a free-surface row (as given to :func:`assemble`).
+    out : ndarray, shape (m,), Pa/m2, in/out
+        Right-hand side, one entry per row.
+    """
     pk.dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out)
     on = surface[rows]
     out[on] = diag_surface * p_fixed[rows[on]]
