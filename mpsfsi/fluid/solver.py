@@ -7,7 +7,8 @@ One step of :class:`MPSSolver`:
 2. optional pairwise collision model (velocity and position corrections; walls are infinite
    masses within ``wall_collision_distance``);
 3. particle number density n* (Eq 9) and free surface (Eqs 10-11);
-4. PPE with the mixed source term (Eq 8), p = 0 on the free surface, fluid and wall
+4. PPE with the mixed source term (Eq 8), p = 0 on the free surface (or the hydrostatic
+   value of ``params.surface_pressure``), fluid and wall
    particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
    p_j = p_i + rho / dt (u*_i - u_j) . (r_j - r_i), folded into the right-hand side
    (``ppe_kernels.ghost_source``);
