@@ -28,8 +28,8 @@ def weights(r, re, out):
 
 
 @njit
-def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
-    """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11).
+def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_out):
+    """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11), with its wall part.
 
     Parameters
     ----------
@@ -37,6 +37,8 @@ def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
     nbr, cnt : neighbour lists (int32)
     rows : ndarray, shape (m,), int64
         Destination particles.
+    fluid : ndarray, shape (n,), bool
+        Fluid particles; the others (walls, ghosts) make up the wall part.
     re : float, m
     coef : float
         D / n0 of Eq 11.
@@ -44,6 +46,8 @@ def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
         n_i = sum_j W(r_ij) (dimensionless).
     f_out : ndarray, shape (n, D), out
         F_i = coef sum_j (r_j - r_i) / r_ij W(r_ij) (dimensionless).
+    fw_out : ndarray, shape (n, D), out
+        The part of F_i from the neighbours that are not fluid.
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
@@ -51,6 +55,7 @@ def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
         ni = 0.0
         for d in range(dim):
             f_out[i, d] = 0.0
+            fw_out[i, d] = 0.0
         for s in range(cnt[i]):
             j = nbr[i, s]
             r = 0.0
@@ -61,7 +66,10 @@ def density_and_asymmetry(x, nbr, cnt, rows, re, coef, n_out, f_out):
             if w > 0.0:
                 ni += w
                 for d in range(dim):
-                    f_out[i, d] += coef * (x[j, d] - x[i, d]) / r * w
+                    fd = coef * (x[j, d] - x[i, d]) / r * w
+                    f_out[i, d] += fd
+                    if not fluid[j]:
+                        fw_out[i, d] += fd
         n_out[i] = ni
 
 

@@ -85,9 +85,10 @@ class MPSParams:
         outward normal (Eq 11). With p = 0 at the centres the pressure of water at rest
         is short by rho |g| l0 / 2 throughout (its load on a floor by l0 / (2 H)); with
         'hydrostatic' it is not, while water in free fall, whose surface pressure is 0,
-        gets at most that much at its upper surface. 2D only: in 3D the top particle of
-        a tank's corner column, whose neighbourhood the walls above the water fill, is
-        not found as surface, and the surface values around it drive it off.
+        gets at most that much at its upper surface. n_i and the surface test use F_i
+        open to the walls (``solver.open_asymmetry``): a particle whose neighbourhood
+        walls above the water fill (the top of a tank's corner column in 3D, n*/n0 = 0.84,
+        |F| = 0.68 |F|0) is surface all the same.
     shifting : float >= 0
         Particle shifting: after the corrector every fluid particle off the free surface
         moves by -shifting l0^2 <grad C>, Eq 4 applied to a unit concentration C
@@ -190,9 +191,6 @@ class MPSParams:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
         if self.surface_pressure not in SURFACE_PRESSURES:
             _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
-        if self.surface_pressure == "hydrostatic" and self.dim == 3:
-            _fail("surface_pressure", self.surface_pressure, "is 2D only (in 3D the water at a tank's top edges is "
-                  "driven off: Eqs 10-11 miss the surface there, where walls stand above the water); use 'zero'")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")

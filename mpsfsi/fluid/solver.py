@@ -339,11 +339,15 @@ class MPSSolver:
 
         # 3. number density (Eq 9) and free surface (Eqs 10-11)
         m = self._members
-        asym = np.empty_like(x)
-        ok.density_and_asymmetry(x, nbr, cnt, m, re_grad, coef_grad, self._density, asym)
+        fluid = self._kind == FLUID
+        asym, wall_part = np.empty_like(x), np.empty_like(x)
+        ok.density_and_asymmetry(x, nbr, cnt, m, fluid, re_grad, coef_grad, self._density, asym, wall_part)
         beta, interior = P.surface_thresholds
         ratio = self._density[m] / self.grad.n0
         asymmetric = np.linalg.norm(asym[m], axis=1) > P.alpha * self.grad.f0
+        if P.surface_pressure == "hydrostatic":
+            asym[m] = open_asymmetry(asym[m], wall_part[m])
+            asymmetric |= np.linalg.norm(asym[m], axis=1) > self.OPEN_SURFACE * self.grad.f0
         self._surface[:] = False
         self._surface[m] = (ratio < beta) | ((ratio <= interior) & asymmetric)
         lap_time("density")
@@ -365,7 +369,6 @@ class MPSSolver:
         # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
         # mirrors p_j = p_i) or no source (wall_source = 'none': a wall particle's pressure is
         # then the discrete harmonic extension of its neighbours', hydrostatic ghost mirrors)
-        fluid = self._kind == FLUID
         sourced = m[~ppe_surface[m]]
         sourced = sourced if P.wall_source == "all" else sourced[fluid[sourced]]
         div = np.zeros(len(x))
@@ -384,7 +387,8 @@ class MPSSolver:
             at = np.flatnonzero(self._surface & ppe_surface & fluid)   # not the rows in tension
             f_at = asym[at]
             size = np.linalg.norm(f_at, axis=1)
-            # -rho (l0/2) g.n with n = -F/|F|; none where F is too small to give a normal (Eq 10 alone)
+            # -rho (l0/2) g.n with n = -F/|F| (F open to the walls); none where F is too small to
+            # give a normal (Eq 10 alone)
             head = 0.5 * rho * P.l0 * (f_at @ g) / np.maximum(size, 1e-300)
             p_fixed[at] = np.where(size > 0.1 * self.grad.f0, np.maximum(head, 0.0), 0.0)
             ppe.dirichlet_rhs(*args, p_fixed, coef_lap * self.lap.n0, b)
@@ -458,6 +462,12 @@ class MPSSolver:
         out = np.zeros(len(self._kind), dtype=np.bool_)
         out[self._members[rows]] = True
         return out
+
+    OPEN_SURFACE = 0.5
+    """|F_open| / |F|0 (:func:`open_asymmetry`) above which a particle with n* / n0 within
+    the interior bound is also free surface, with ``surface_pressure = 'hydrostatic'``.
+    At the top of a tank's corner column it is 0.64 (3D) and 0.80 (2D), below the
+    surface row of water at rest 0.03-0.2."""
 
     SHIFT_NORMAL = 0.1
     """|F| / |F|0 (Eq 11) above which shifting drops its component along F (near a free
@@ -554,3 +564,22 @@ class MPSSolver:
                 raise ValueError(
                     f"step {step} (t = {self.time:.6g} s): {KIND_NAMES[int(self._kind[k])]} particle "
                     f"{int(self._order[k])} at {self._x[k].tolist()} {what}; {advice}")
+
+
+def open_asymmetry(f: np.ndarray, wall_part: np.ndarray) -> np.ndarray:
+    """The asymmetry vector F (Eq 11) of the fluid neighbours, less its part along the walls'.
+
+    A particle against a wall misses fluid on the wall's side, which the wall fills; the
+    fluid part F - F_w minus its component along F_w keeps only what no wall fills. At the
+    top of a tank's corner column, where the walls above the water balance F itself, this
+    is the open surface's asymmetry; away from walls it is F.
+
+    Parameters
+    ----------
+    f, wall_part : ndarray, shape (m, D)
+        F_i and its part F_w,i from wall and ghost neighbours (dimensionless).
+    """
+    fluid_part = f - wall_part
+    size = np.linalg.norm(wall_part, axis=1, keepdims=True)
+    along = wall_part / np.maximum(size, 1e-300)
+    return fluid_part - np.sum(fluid_part * along, axis=1, keepdims=True) * along

@@ -6,6 +6,7 @@ from mpsfsi.fluid import operator_kernels as ok
 from mpsfsi.fluid.neighbours import NeighbourList
 from mpsfsi.fluid.operators import lattice_constants, weight
 from mpsfsi.fluid.seeding import lattice
+from mpsfsi.fluid.solver import open_asymmetry
 
 
 def test_kernel_values():
@@ -189,10 +190,22 @@ def test_density_and_surface_vector(dim):
     n = np.zeros(len(x))
     f = np.zeros_like(x)
     everyone = np.arange(len(x))
-    ok.density_and_asymmetry(x, nl.nbr, nl.cnt, everyone, re, dim / c.n0, n, f)
+    ok.density_and_asymmetry(x, nl.nbr, nl.cnt, everyone, np.ones(len(x), dtype=np.bool_), re, dim / c.n0, n, f,
+                             np.zeros_like(x))
     np.testing.assert_allclose(n[rows], c.n0, rtol=1e-13)        # Eq 9 on the lattice is n0
     np.testing.assert_allclose(f[rows], 0.0, atol=1e-13)         # symmetric neighbourhood: F = 0
     top = np.flatnonzero((x[:, 1] == x[:, 1].max()) & np.isin(everyone, rows, invert=True))
     inner_top = top[np.all(np.abs(np.delete(x[top], 1, axis=1) - k / 2) < k / 2 - re - 0.6, axis=1)]
     assert inner_top.size > 0
     np.testing.assert_allclose(np.linalg.norm(f[inner_top], axis=1), c.f0, rtol=1e-12)   # |F|0 definition
+    # the lower half as walls: F unchanged; the wall part and the fluid part cancel in the
+    # interior, so F open to the walls is 0 there, and F itself at the top, out of the walls' reach
+    fluid = x[:, 1] > x[:, 1].mean()
+    f2, wall_part = np.zeros_like(x), np.zeros_like(x)
+    ok.density_and_asymmetry(x, nl.nbr, nl.cnt, everyone, fluid, re, dim / c.n0, n, f2, wall_part)
+    np.testing.assert_array_equal(f2, f)
+    against = rows[fluid[rows] & (x[rows, 1] < x[:, 1].mean() + re)]
+    assert against.size > 0 and np.all(np.linalg.norm(wall_part[against], axis=1) > 0.1 * c.f0)
+    np.testing.assert_allclose(open_asymmetry(f[against], wall_part[against]), 0.0, atol=1e-13)
+    np.testing.assert_array_equal(wall_part[inner_top], 0.0)
+    np.testing.assert_allclose(open_asymmetry(f[inner_top], wall_part[inner_top]), f[inner_top], rtol=1e-14)

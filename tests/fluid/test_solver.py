@@ -46,11 +46,6 @@ def test_bad_parameters(field, value, match):
         MPSParams(**kwargs)
 
 
-def test_the_hydrostatic_surface_value_is_refused_in_3d():
-    with pytest.raises(ValueError, match="surface_pressure = 'hydrostatic': is 2D only"):
-        MPSParams(l0=0.01, dim=3, surface_pressure="hydrostatic")
-
-
 def test_bad_solver_inputs():
     parts = tank_with_water(2, 0.02, 0.1, 0.06, 0.1)
     with pytest.raises(ValueError, match="params.dim = 3"):
@@ -185,6 +180,24 @@ def test_the_hydrostatic_surface_value_puts_the_surface_where_it_is():
     assert zero[0] - 1 < -0.03
     assert head[0] == pytest.approx(1.0, abs=0.015)
     assert head[1] < 0.02 < zero[1]
+
+
+def test_the_hydrostatic_surface_value_finds_the_corners_of_a_3d_tank():
+    """3D, 6 rows, walls standing above the water: the top particle of each corner column
+    has n*/n0 = 0.84 and |F| = 0.68 |F|0, so Eqs 10-11 miss it (32 of the 36 top particles
+    are surface). The hydrostatic surface value tests F open to the walls and finds all 36;
+    the column's load on the floor is then rho g H (measured +0.12 %), where p = 0 at the
+    centres leaves it short by l0 / (2 H) = 8.3 % (measured -8.6 %)."""
+    common = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, dt_max=5e-4)
+    runs = {mode: settle(3, 0.02, 0.12, 0.12, 0.3, surface_pressure=mode, **common) for mode in ("zero", "hydrostatic")}
+    for mode, (floor, _, _, solver, parts) in runs.items():
+        fluid = parts.kind == FLUID
+        top = fluid & (parts.x[:, 1] > 0.1)
+        surface = solver.free_surface
+        assert not np.any(surface[fluid & ~top])
+        assert np.count_nonzero(surface[top]) == (36 if mode == "hydrostatic" else 32)
+    assert runs["zero"][0] - 1 == pytest.approx(-0.083, abs=0.02)
+    assert runs["hydrostatic"][0] == pytest.approx(1.0, abs=0.01)
 
 
 def test_settled_water_stays_where_it_settled():
