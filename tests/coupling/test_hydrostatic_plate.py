@@ -37,6 +37,19 @@ def test_deflection_consistent_with_the_transferred_force(coupled):
     assert w_coupled == pytest.approx(w_static, rel=0.02)
 
 
+def test_settled_water_under_the_stable_options_meets_the_benchmark_goals():
+    """The coarse preset's 60 ms from water settled for 0.2 s, with the corrected gradient,
+    mirror walls, shifting 1e-3 and the hydrostatic surface value: the issue's goals, force
+    within 0.5 % of rho g H a b (measured -0.089 %), deflection within 1 % of the
+    structure-only one (+0.55 %), energy drift below 1e-4 (1.5e-5)."""
+    options = dict(settle=0.2, gradient="corrected", wall_pressure="mirror", shifting=1e-3,
+                   surface_pressure="hydrostatic")
+    m = run_case("hydrostatic-plate", "coarse", options, progress=False)[3]
+    assert abs(m["plate_force"].rel_error) < 0.005
+    assert abs(m["center_deflection_vs_structure_only"].rel_error) < 0.01
+    assert m["energy_drift"].value < 1e-4
+
+
 @pytest.mark.parametrize("mode", ["fluid-substeps", "structure-substeps"])
 def test_substep_schedules_advance_both_solvers_to_the_same_time(mode):
     """k = 2 in either direction of Fig 3: after every cycle both solvers stand at the same time,
