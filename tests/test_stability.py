@@ -121,10 +121,10 @@ def test_tank_at_rest_for_20_seconds():
 def test_water_at_rest_on_an_elastic_floor_for_a_second():
     """The coarse hydrostatic plate (water on an aluminium plate) for 1 s: the system
     energy drifts by less than 1 % and the force on the plate stays within 1 % of the
-    water's weight. Fails today: the 3D water at rest gains kinetic energy (0.02 J at
-    0.05 s, 5.6 J at 1 s) and sloshes; the drift reaches 2.0 % (9.7e-4 over the preset's
-    0.06 s) and the force averages 592.8 N (-37 %) over the second half (an open fluid
-    defect, in the README's stability matrix)."""
+    water's weight. Fails today: the settled water holds the force at 941 N to 0.8 s, then
+    its corner columns start moving (kinetic energy 3.3e-4 J at 0.5 s, 0.79 J at 1 s); the
+    drift reaches 0.96 % and the force averages +1.01 % over the second half (an open fluid
+    defect, in the README's stability matrix; with the paper's fluid: 2.0 % and -37 %)."""
     _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse", {"t_end": 1.0}, progress=False)
     assert m["energy_drift"].value < 0.01
     assert abs(m["plate_force"].rel_error) < 0.01

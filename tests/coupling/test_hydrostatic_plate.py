@@ -1,8 +1,8 @@
-"""Coupled water column on an elastic plate (coarse preset l0 = 0.04, shortened to 30 ms)."""
+"""Coupled water column on an elastic plate (coarse preset: l0 = 0.04, 60 ms from water settled for 0.2 s)."""
 import numpy as np
 import pytest
 
-from cases import plate_static
+from cases import hydrostatic_plate, plate_static
 from mpsfsi import run_case
 from mpsfsi.case import resolve_params
 from mpsfsi.runner import simulate
@@ -10,18 +10,31 @@ from mpsfsi.runner import simulate
 
 @pytest.fixture(scope="module")
 def coupled():
-    return run_case("hydrostatic-plate", "coarse", {"t_end": 0.03}, progress=False)
+    return run_case("hydrostatic-plate", "coarse", {}, progress=False)
 
 
-def test_runs_stably_and_loads_the_plate(coupled):
-    """Finite throughout; the mean load over 15-30 ms is within 5 % of rho g H a b (measured
-    +2.6 %: the load still oscillates about equilibrium; +0.4 % over 30-60 ms); energy drift
-    below 1e-3 (measured 6.3e-4, the fluid's own)."""
+def test_the_coarse_preset_meets_the_benchmark_goals(coupled):
+    """Finite throughout, and the issue's goals: force within 0.5 % of rho g H a b (measured
+    -0.089 %), deflection within 1 % of the structure-only one (+0.55 %), energy drift below
+    1e-4 (1.5e-5); one wall and two ghost layers on the wetted face only."""
     _, _, result, m = coupled
+    assert all(np.all(np.isfinite(v)) for v in result.probes.values())
+    assert abs(m["plate_force"].rel_error) < 0.005
+    assert abs(m["center_deflection_vs_structure_only"].rel_error) < 0.01
+    assert m["energy_drift"].value < 1e-4
+    assert result.sizes["interface_particles"] == 3 * 10 * 10
+
+
+def test_the_papers_fluid_runs_stably_and_loads_the_plate():
+    """With the paper's fluid (Eq 4, p = 0 on the surface, from the lattice) over 30 ms:
+    finite, the mean load over 15-30 ms within 5 % of rho g H a b (measured +2.6 %: the
+    load still oscillates about equilibrium), energy drift below 1e-3 (measured 6.3e-4,
+    the water settling from the lattice)."""
+    _, _, result, m = run_case("hydrostatic-plate", "coarse", {"t_end": 0.03, **hydrostatic_plate.PAPER_FLUID},
+                               progress=False)
     assert all(np.all(np.isfinite(v)) for v in result.probes.values())
     assert abs(m["plate_force"].rel_error) < 0.05
     assert m["energy_drift"].value < 1e-3
-    assert result.sizes["interface_particles"] == 3 * 10 * 10
 
 
 def test_deflection_consistent_with_the_transferred_force(coupled):
@@ -37,19 +50,6 @@ def test_deflection_consistent_with_the_transferred_force(coupled):
     assert w_coupled == pytest.approx(w_static, rel=0.02)
 
 
-def test_settled_water_under_the_stable_options_meets_the_benchmark_goals():
-    """The coarse preset's 60 ms from water settled for 0.2 s, with the corrected gradient,
-    mirror walls, shifting 1e-3 and the hydrostatic surface value: the issue's goals, force
-    within 0.5 % of rho g H a b (measured -0.089 %), deflection within 1 % of the
-    structure-only one (+0.55 %), energy drift below 1e-4 (1.5e-5)."""
-    options = dict(settle=0.2, gradient="corrected", wall_pressure="mirror", shifting=1e-3,
-                   surface_pressure="hydrostatic")
-    m = run_case("hydrostatic-plate", "coarse", options, progress=False)[3]
-    assert abs(m["plate_force"].rel_error) < 0.005
-    assert abs(m["center_deflection_vs_structure_only"].rel_error) < 0.01
-    assert m["energy_drift"].value < 1e-4
-
-
 @pytest.mark.parametrize("mode", ["fluid-substeps", "structure-substeps"])
 def test_substep_schedules_advance_both_solvers_to_the_same_time(mode):
     """k = 2 in either direction of Fig 3: after every cycle both solvers stand at the same time,
@@ -57,7 +57,7 @@ def test_substep_schedules_advance_both_solvers_to_the_same_time(mode):
     from mpsfsi import build_scene
     from mpsfsi.scene import Coupling, Scene
 
-    base = build_scene("hydrostatic-plate", "coarse", l0=0.04, dt=1e-4, t_end=2e-3)
+    base = build_scene("hydrostatic-plate", "coarse", l0=0.04, dt=1e-4, t_end=2e-3, settle=0.0)
     scene = Scene(**{**base.__dict__, "coupling": Coupling(k=2, mode=mode)})
     result = simulate(scene, progress=False)
     fluid, plate = result.model.fluid, result.model.structures["plate"]

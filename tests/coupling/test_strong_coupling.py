@@ -11,8 +11,10 @@ from mpsfsi.scene import Coupling
 
 
 def run(scheme):
-    """Undamped plate under 0.6 m of water at dt = 5e-4 s (the plate's dry period is 0.83 ms)."""
-    _, p = resolve_params(hydrostatic_plate.PRESETS, "coarse", {"dt": 5e-4, "t_end": 0.02, "beta2": 0.0})
+    """Undamped plate under 0.6 m of water (the paper's fluid) at dt = 5e-4 s (the plate's dry
+    period is 0.83 ms)."""
+    _, p = resolve_params(hydrostatic_plate.PRESETS, "coarse", {"dt": 5e-4, "t_end": 0.02, "beta2": 0.0,
+                                                                  **hydrostatic_plate.PAPER_FLUID})
     scene = dataclasses.replace(hydrostatic_plate.scene(p), coupling=Coupling(scheme=scheme))
     result = simulate(scene, progress=False)
     force = -result.probes["plate_fluid_force_y"]
