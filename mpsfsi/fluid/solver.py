@@ -578,6 +578,11 @@ def open_asymmetry(f: np.ndarray, wall_part: np.ndarray) -> np.ndarray:
     ----------
     f, wall_part : ndarray, shape (m, D)
         F_i and its part F_w,i from wall and ghost neighbours (dimensionless).
+
+    Returns
+    -------
+    ndarray, shape (m, D)
+        (F_i - F_w,i) less its component along F_w,i; F_i where F_w,i = 0 (dimensionless).
     """
     fluid_part = f - wall_part
     size = np.linalg.norm(wall_part, axis=1, keepdims=True)
