@@ -466,8 +466,8 @@ class MPSSolver:
     OPEN_SURFACE = 0.5
     """|F_open| / |F|0 (:func:`open_asymmetry`) above which a particle with n* / n0 within
     the interior bound is also free surface, with ``surface_pressure = 'hydrostatic'``.
-    At the top of a tank's corner column it is 0.64 (3D) and 0.80 (2D), below the
-    surface row of water at rest 0.03-0.2."""
+    At the top of a tank's corner column it is 0.64 (3D) and 0.80 (2D); below the
+    surface row of the 3D coarse tank at rest it stayed under 0.09 over 500 steps."""
 
     SHIFT_NORMAL = 0.1
     """|F| / |F|0 (Eq 11) above which shifting drops its component along F (near a free
