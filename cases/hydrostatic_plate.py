@@ -31,7 +31,7 @@ WATER_AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3
                      settle=0.2)
 """The defaults: water settled for 0.2 s, corrected gradient, mirror walls, shifting 1e-3 and
 the hydrostatic surface value (README, "Stability at the extremes")."""
-_BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape",
+_BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape", scheme="css",
              rho_water=1000.0, courant=0.2, beta2=2e-5, settle_damping=0.01, **WATER_AT_REST)
 PRESETS = {
     "coarse": dict(_BASE),
@@ -66,7 +66,7 @@ def scene(p: dict) -> Scene:
                   settle=p["settle"], settle_damping=p["settle_damping"])
     centre = PointProbe("center", "plate", (a / 2, -p["h"] / 2, b / 2))
     return Scene(bodies=(plate,), fluid=fluid, probes=(centre,),
-                 coupling=Coupling(k=p["k"], transfer=p["transfer"]), dt=p["dt"], t_end=p["t_end"],
+                 coupling=Coupling(k=p["k"], transfer=p["transfer"], scheme=p["scheme"]), dt=p["dt"], t_end=p["t_end"],
                  output_interval=p["dt"] * p["k"], frame_interval=p["t_end"] / 10)
 
 

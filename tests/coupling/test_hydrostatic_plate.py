@@ -37,6 +37,19 @@ def test_the_papers_fluid_runs_stably_and_loads_the_plate():
     assert m["energy_drift"].value < 1e-3
 
 
+def test_strong_coupling_at_the_fluids_step_meets_the_benchmark_goals():
+    """IQN-ILS lets the plate take the fluid's step, dt = 1e-3 s (the staggered exchange
+    needs 1e-4 s against the added mass): the same goals in 60 steps instead of 600
+    (measured: force +0.025 %, deflection +0.61 % vs structure-only, drift 9.4e-6, 2
+    iterations per step)."""
+    _, _, result, m = run_case("hydrostatic-plate", "coarse", {"dt": 1e-3, "scheme": "iqn-ils"}, progress=False)
+    assert result.steps == 60
+    assert abs(m["plate_force"].rel_error) < 0.005
+    assert abs(m["center_deflection_vs_structure_only"].rel_error) < 0.01
+    assert m["energy_drift"].value < 1e-4
+    assert result.timings["coupling"]["iterations_mean"] <= 3
+
+
 def test_deflection_consistent_with_the_transferred_force(coupled):
     """The coupled deflection equals the structure-only deflection under the same mean load
     (uniform pressure F / (a b) + self-weight) within 2 %: the interface transfers what the
