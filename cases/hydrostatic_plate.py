@@ -45,6 +45,12 @@ benchmark's goals at l0 = 0.04 and 0.02 (force within 0.09 %, deflection within 
 of the structure-only one, energy drift below 1.5e-5); ``--set`` the entries of
 :data:`PAPER_FLUID` for the paper's fluid (force +0.41 %, drift 9.7e-4 at l0 = 0.04).
 
+``scheme`` is the coupling's (``Coupling.scheme``, default ``'css'``). Strongly coupled,
+the plate takes the fluid's step: ``--set dt=1e-3 --set scheme=iqn-ils`` meets the same
+goals in 60 steps (force +0.025 %, deflection +0.61 %, drift 9.4e-6) and holds the water
+for 1 s (``--set t_end=1.0``: force +0.055 %, drift 2.7e-5), which the staggered
+scheme's 10,000 steps of 1e-4 s do not (README, "Stability at the extremes").
+
 The plate carries light stiffness-proportional Rayleigh damping (``beta2`` = 2e-5 s:
 4 % of critical at its first dry mode) so that it settles to the static equilibrium
 the benchmark asks for; the dissipated energy is part of the energy balance.
