@@ -31,8 +31,14 @@ WATER_AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3
                      settle=0.2)
 """The defaults: water settled for 0.2 s, corrected gradient, mirror walls, shifting 1e-3 and
 the hydrostatic surface value (README, "Stability at the extremes")."""
+AT_THE_FLUIDS_STEP = dict(dt=1e-3, scheme="iqn-ils", compressibility=4.5e-8, compressibility_form="increment")
+"""Strong coupling at the fluid's step of 1e-3 s (the staggered exchange needs 1e-4 s against
+the added mass), with the PPE's diagonal shift rho kappa / dt^2 that the default has at
+1e-4 s, on the pressure's change from the last step (``MPSParams.compressibility_form``):
+without it the water's pressure alternates from step to step at this dt."""
 _BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape", scheme="css",
-             rho_water=1000.0, courant=0.2, beta2=2e-5, settle_damping=0.01, **WATER_AT_REST)
+             rho_water=1000.0, courant=0.2, compressibility=4.5e-10, compressibility_form="absolute",
+             beta2=2e-5, settle_damping=0.01, **WATER_AT_REST)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.02, dt=5e-5),
@@ -45,11 +51,14 @@ benchmark's goals at l0 = 0.04 and 0.02 (force within 0.09 %, deflection within 
 of the structure-only one, energy drift below 1.5e-5); ``--set`` the entries of
 :data:`PAPER_FLUID` for the paper's fluid (force +0.41 %, drift 9.7e-4 at l0 = 0.04).
 
-``scheme`` is the coupling's (``Coupling.scheme``, default ``'css'``). Strongly coupled,
-the plate takes the fluid's step: ``--set dt=1e-3 --set scheme=iqn-ils`` meets the same
-goals in 60 steps (force +0.025 %, deflection +0.61 %, drift 9.4e-6) and holds the water
-for 1 s (``--set t_end=1.0``: force +0.055 %, drift 2.7e-5), which the staggered
-scheme's 10,000 steps of 1e-4 s do not (README, "Stability at the extremes").
+``scheme`` is the coupling's (``Coupling.scheme``, default ``'css'``) and
+``compressibility``, ``compressibility_form`` the fluid's (``MPSParams``). With
+:data:`AT_THE_FLUIDS_STEP` (``--set dt=1e-3 --set scheme=iqn-ils --set
+compressibility=4.5e-8 --set compressibility_form=increment``) the plate takes the
+fluid's step: the same goals in 60 steps (force +0.022 %, deflection +0.57 %, drift
+2.1e-5), and the water is held for 1 s (``--set t_end=1.0``: force +0.034 %, drift
+5.7e-5), which the staggered scheme's 10,000 steps of 1e-4 s do not (README,
+"Stability at the extremes").
 
 The plate carries light stiffness-proportional Rayleigh damping (``beta2`` = 2e-5 s:
 4 % of critical at its first dry mode) so that it settles to the static equilibrium
@@ -66,7 +75,8 @@ def scene(p: dict) -> Scene:
     a, b, H, l0 = p["a"], p["b"], p["water_depth"], p["l0"]
     params = MPSParams(l0=l0, dim=3, rho=p["rho_water"], courant=p["courant"], dt_max=p["dt"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
-                       surface_pressure=p["surface_pressure"])
+                       surface_pressure=p["surface_pressure"], compressibility=p["compressibility"],
+                       compressibility_form=p["compressibility_form"])
     top = round(1.25 * H / l0) * l0
     fluid = Fluid(params, (FluidBlock((0.0, 0.0, 0.0), (a, H, b)),), Tank((0.0, 0.0, 0.0), (a, top, b)),
                   settle=p["settle"], settle_damping=p["settle_damping"])

@@ -121,12 +121,15 @@ def test_tank_at_rest_for_20_seconds():
 def test_water_at_rest_on_an_elastic_floor_for_a_second():
     """The coarse hydrostatic plate (water on an aluminium plate) for 1 s: the system
     energy drifts by less than 1 % and the force on the plate stays within 1 % of the
-    water's weight. Strongly coupled (IQN-ILS) at the fluid's step of 1e-3 s: 1,000 steps.
-    The staggered scheme needs 1e-4 s against the added mass, and over its 10,000 steps
-    the fluid's rest defect, which grows per step, sets the corner columns moving after
-    0.8 s (drift 0.96 %, force +1.01 %; README, stability matrix)."""
-    _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse",
-                                      {"t_end": 1.0, "dt": 1e-3, "scheme": "iqn-ils"}, progress=False)
+    water's weight. Strongly coupled at the fluid's step of 1e-3 s (1,000 steps,
+    ``hydrostatic_plate.AT_THE_FLUIDS_STEP``; measured: force +0.034 %, drift 5.7e-5). The
+    staggered scheme needs 1e-4 s against the added mass, and over its 10,000 steps the
+    fluid's rest defect, which grows per step, sets the corner columns moving after 0.8 s
+    (drift 0.96 %, force +1.01 %; README, stability matrix)."""
+    from cases.hydrostatic_plate import AT_THE_FLUIDS_STEP
+
+    _, _, result, m = mpsfsi.run_case("hydrostatic-plate", "coarse", {"t_end": 1.0, **AT_THE_FLUIDS_STEP},
+                                      progress=False)
     assert m["energy_drift"].value < 0.01
     assert abs(m["plate_force"].rel_error) < 0.01
 

@@ -16,6 +16,7 @@ GRADIENTS = ("paper", "pmin", "corrected")
 SURFACE_PRESSURES = ("zero", "hydrostatic")
 WALL_PRESSURES = ("mirror", "ppe")
 WALL_SOURCES = ("all", "none")
+COMPRESSIBILITY_FORMS = ("absolute", "increment")
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,13 @@ class MPSParams:
     compressibility : float, 1/Pa
         Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
         the matrix is positive definite also without a free surface (water: 4.5e-10).
+    compressibility_form : {'absolute', 'increment'}
+        What the shift s = rho kappa / dt^2 multiplies. 'absolute': the pressure, s p;
+        Eq 8's density term must then balance it, and water at rest is compressed by
+        kappa p / gamma (2.7e-4 at 6 kPa with the defaults). 'increment': the pressure's
+        change from the last step, s (p - p_n), no bias at rest; it damps a pressure that
+        alternates from step to step (at dt = 1e-3 s in a 3D tank with kappa = 4.5e-8,
+        which gives the s the default has at 1e-4 s).
     collision : bool
         Apply the pairwise collision model.
     collision_distance : float, in units of l0
@@ -147,6 +155,7 @@ class MPSParams:
     clamp_negative_pressure: bool = True
     cavitation: bool = False
     compressibility: float = 4.5e-10
+    compressibility_form: str = "absolute"
     collision: bool = True
     collision_distance: float = 0.5
     wall_collision_distance: float = 0.8
@@ -189,6 +198,8 @@ class MPSParams:
             _fail("wall_source", self.wall_source, f"must be one of {', '.join(WALL_SOURCES)}")
         if self.gradient not in GRADIENTS:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
+        if self.compressibility_form not in COMPRESSIBILITY_FORMS:
+            _fail("compressibility_form", self.compressibility_form, f"must be one of {', '.join(COMPRESSIBILITY_FORMS)}")
         if self.surface_pressure not in SURFACE_PRESSURES:
             _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):

@@ -380,8 +380,11 @@ class MPSSolver:
         wall_u = g * dt if P.wall_source == "none" else None
         surf = ppe_surface[m]
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
-        A = ppe.assemble(*args, rho * P.compressibility / dt**2, coef_lap * self.lap.n0)
+        shift = rho * P.compressibility / dt**2
+        A = ppe.assemble(*args, shift, coef_lap * self.lap.n0)
         b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
+        if P.compressibility_form == "increment":
+            b[~surf] += shift * self._p_ppe[m[~surf]]
         p_fixed = np.zeros(len(x))
         if P.surface_pressure == "hydrostatic":
             at = np.flatnonzero(self._surface & ppe_surface & fluid)   # not the rows in tension

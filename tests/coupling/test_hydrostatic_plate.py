@@ -39,14 +39,18 @@ def test_the_papers_fluid_runs_stably_and_loads_the_plate():
 
 def test_strong_coupling_at_the_fluids_step_meets_the_benchmark_goals():
     """IQN-ILS lets the plate take the fluid's step, dt = 1e-3 s (the staggered exchange
-    needs 1e-4 s against the added mass): the same goals in 60 steps instead of 600
-    (measured: force +0.025 %, deflection +0.61 % vs structure-only, drift 9.4e-6, 2
-    iterations per step)."""
-    _, _, result, m = run_case("hydrostatic-plate", "coarse", {"dt": 1e-3, "scheme": "iqn-ils"}, progress=False)
+    needs 1e-4 s against the added mass), with the compressibility on the pressure's
+    change (``AT_THE_FLUIDS_STEP``): the same goals in 60 steps instead of 600 (measured:
+    force +0.022 %, deflection +0.57 % vs structure-only, drift 2.1e-5, 2.0 iterations per
+    step), and a steady load: without that compressibility it alternates from step to
+    step between about 855 and 1,029 N."""
+    _, _, result, m = run_case("hydrostatic-plate", "coarse", hydrostatic_plate.AT_THE_FLUIDS_STEP, progress=False)
+    force = -result.probes["plate_fluid_force_y"][result.t >= 0.03]
     assert result.steps == 60
     assert abs(m["plate_force"].rel_error) < 0.005
     assert abs(m["center_deflection_vs_structure_only"].rel_error) < 0.01
     assert m["energy_drift"].value < 1e-4
+    assert np.ptp(force) < 0.01 * 941.76
     assert result.timings["coupling"]["iterations_mean"] <= 3
 
 

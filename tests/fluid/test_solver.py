@@ -39,6 +39,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("cavitation", "yes", "cavitation = 'yes'"), ("shifting", -1e-3, "shifting = -0.001"),
     ("shifting", 0.5, "shifting = 0.5"), ("shifting", True, "shifting = True"),
     ("surface_pressure", "half", "surface_pressure = 'half'"),
+    ("compressibility_form", "relative", "compressibility_form = 'relative'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -220,6 +221,32 @@ def test_settled_water_stays_where_it_settled():
     assert change[1] < 0.25 * change[0]
     with pytest.raises(ValueError, match="settle.damping_time = 0"):
         solver.settle(0.1, 0, dt)
+
+
+def test_the_increment_form_of_the_compressibility_leaves_water_at_rest_uncompressed():
+    """The PPE's diagonal shift s = rho kappa / dt^2 on the absolute pressure must be balanced
+    by Eq 8's density term: water at rest compresses by kappa p / gamma, 1.3 % for the mean
+    pressure of this 0.6 m column with kappa = 4.5e-8 (measured 1.33 %; its floor row 1.1 %
+    short of rho g (H - y)). On the change from the last step's pressure it is not biased
+    (measured: -0.065 %, floor row -0.04 %)."""
+    l0, depth, kappa, gamma = 0.04, 0.6, 4.5e-8, 0.01
+    compression, floor_row = {}, {}
+    for form in ("absolute", "increment"):
+        params = MPSParams(l0=l0, dim=2, gradient="corrected", wall_pressure="mirror", shifting=1e-3,
+                           surface_pressure="hydrostatic", compressibility=kappa, compressibility_form=form)
+        solver = MPSSolver(tank_with_water(2, l0, 0.4, depth, 0.76), params)
+        for _ in range(500):
+            solver.step(1e-3)
+        state = solver.particles
+        f = state.kind == FLUID
+        inner = f & ~solver.free_surface
+        compression[form] = np.mean(solver.number_density[inner]) / solver.grad.n0 - 1
+        row = f & (state.x[:, 1] < l0)
+        floor_row[form] = np.mean(state.p[row]) / (RHO_G * (depth - l0 / 2)) - 1
+    assert compression["absolute"] == pytest.approx(kappa * RHO_G * depth / 2 / gamma, rel=0.1)
+    assert floor_row["absolute"] < -0.005
+    assert abs(compression["increment"]) < 0.002
+    assert abs(floor_row["increment"]) < 0.002
 
 
 def sliding_column_growth(gradient, steps=60, kick=0.01, **params):
