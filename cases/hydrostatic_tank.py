@@ -18,7 +18,8 @@ from mpsfsi.scene import Fluid, FluidBlock, PressureProbe, Scene, Tank
 
 _BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
              ppe_solver="amg", rho=1000.0,
-             gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero", settle=0.0, settle_damping=0.01)
+             gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero", settle=0.0, settle_damping=0.01,
+             compressibility=4.5e-10, compressibility_form="absolute")
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.01),
@@ -35,7 +36,8 @@ def scene(p: dict) -> Scene:
     params = MPSParams(l0=l0, dim=dim, rho=p["rho"], courant=p["courant"], dt_max=p["dt_max"],
                        ppe_solver=p["ppe_solver"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
-                       surface_pressure=p["surface_pressure"])
+                       surface_pressure=p["surface_pressure"], compressibility=p["compressibility"],
+                       compressibility_form=p["compressibility_form"])
     fluid = Fluid(params, (FluidBlock(lo, (W, H, W)[:dim]),), Tank(lo, hi_tank),
                   settle=p["settle"], settle_damping=p["settle_damping"])
     mid = (W / 2, H / 2, W / 2)[:dim]

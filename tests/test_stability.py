@@ -118,6 +118,23 @@ def test_tank_at_rest_for_20_seconds():
 
 
 @pytest.mark.slow
+def test_3d_tank_at_rest_for_10000_steps():
+    """The 3D coarse tank (1,000 particles) at rest for 20 s, 10,000 steps of 2e-3 s, with the
+    corrected gradient, mirror walls, shifting, the hydrostatic surface value and the
+    compressibility on the pressure's change: no particle escapes, the floor pressure stays
+    within 2 % of rho g H and the kinetic energy below 1e-4 J (measured: +0.86 %, at most
+    1.25e-5 J, at the end). With the compressibility on the absolute pressure a particle
+    leaves the tank at step 2,997."""
+    options = {"gradient": "corrected", "wall_pressure": "mirror", "shifting": 1e-3, "surface_pressure": "hydrostatic",
+               "compressibility": 4.5e-8, "compressibility_form": "increment", "t_end": 20.0}
+    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", options, progress=False)
+    assert m["steps"].value >= 10_000
+    assert m["escaped_particles"].value == 0
+    assert abs(m["bottom_pressure"].rel_error) < 0.02
+    assert np.max(result.energies["fluid_kinetic"]) < 1e-4
+
+
+@pytest.mark.slow
 def test_water_at_rest_on_an_elastic_floor_for_a_second():
     """The coarse hydrostatic plate (water on an aluminium plate) for 1 s: the system
     energy drifts by less than 1 % and the force on the plate stays within 1 % of the
