@@ -24,7 +24,11 @@ PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.01),
 }
-"""``coarse``: 3D, l0 = 0.02 (1,000 fluid particles); ``--set dim=2`` for the 2D tank."""
+"""``coarse``: 3D, l0 = 0.02 (1,000 fluid particles); ``--set dim=2`` for the 2D tank. The fluid's
+fields (``gradient`` ... ``compressibility_form``) are those of ``MPSParams``: with the corrected
+gradient, mirror walls, shifting 1e-3, the hydrostatic surface value and the compressibility
+4.5e-8 on the pressure's change, the 3D tank stays at rest for 20 s (10,000 steps; README,
+"Stability at the extremes")."""
 
 
 def scene(p: dict) -> Scene:
