@@ -11,7 +11,9 @@ One step of :class:`MPSSolver`:
    value of ``params.surface_pressure``), fluid and wall
    particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
    p_j = p_i + rho / dt (u*_i - u_j) . (r_j - r_i), folded into the right-hand side
-   (``ppe_kernels.ghost_source``);
+   (``ppe_kernels.ghost_source``); the diagonal shift rho kappa / dt^2 multiplies the
+   pressure, or with ``params.compressibility_form = 'increment'`` its change from the
+   last step (the last pressure on the right-hand side);
 5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*); optional particle
    shifting of the fluid particles off the free surface (``params.shifting``).
 
