@@ -24,12 +24,24 @@ from mpsfsi.fluid import FLUID, MPSParams, MPSSolver, Particles, box_tank, fluid
 WIDTH, DEPTH = 0.4, 0.6
 
 
-def tank(dim: int, l0: float) -> Particles:
-    """The water column and its tank (walls 1.25 times the water depth high)."""
+def tank(dim: int, l0: float, width: float = WIDTH, depth: float = DEPTH) -> Particles:
+    """The water column and its tank (walls 1.25 times the water depth high), m."""
     lo = (0.0, 0.0, 0.0)[:dim]
-    hi = (WIDTH, round(1.25 * DEPTH / l0) * l0, WIDTH)[:dim]
-    water = fluid_block(lo, (WIDTH, DEPTH, WIDTH)[:dim], l0, tank=(lo, hi))
+    hi = (width, round(1.25 * depth / l0) * l0, width)[:dim]
+    water = fluid_block(lo, (width, depth, width)[:dim], l0, tank=(lo, hi))
     return Particles.concatenate(box_tank(lo, hi, l0), water)
+
+
+def param_overrides(items: list[str]) -> dict:
+    """The ``MPSParams`` fields of ``--set NAME=VALUE`` items."""
+    fields = {f.name for f in dataclasses.fields(MPSParams)}
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if name not in fields:
+            raise SystemExit(f"--set {item}: MPSParams has no field {name!r}")
+        out[name] = parse_value(value)
+    return out
 
 
 def main():
@@ -41,14 +53,7 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--rows", action="store_true", help="print each lattice row's settling at the end")
     args = ap.parse_args()
-    fields = {f.name for f in dataclasses.fields(MPSParams)}
-    extra = {}
-    for item in args.set:
-        name, _, value = item.partition("=")
-        if name not in fields:
-            raise SystemExit(f"--set {item}: MPSParams has no field {name!r}")
-        extra[name] = parse_value(value)
-    params = MPSParams(**{"l0": args.l0, "dim": args.dim, "dt_max": 1e-3, **extra})
+    params = MPSParams(**{"l0": args.l0, "dim": args.dim, "dt_max": 1e-3, **param_overrides(args.set)})
     particles = tank(args.dim, args.l0)
     solver = MPSSolver(particles, params)
     fluid = np.flatnonzero(particles.kind == FLUID)

@@ -15,13 +15,11 @@ nothing. ``--set NAME=VALUE`` changes an ``MPSParams`` field.
 """
 import argparse
 import copy
-import dataclasses
 import time
 
 import numpy as np
 
 import rest_noise
-from mpsfsi.case import parse_value
 from mpsfsi.fluid import FLUID, MPSParams, MPSSolver
 
 DISTURBANCE = 1e-6
@@ -61,16 +59,10 @@ def main():
     ap.add_argument("--modes", type=int, default=4, help="leading modes to describe")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
-    fields = {f.name for f in dataclasses.fields(MPSParams)}
-    extra = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic")
-    for item in args.set:
-        name, _, value = item.partition("=")
-        if name not in fields:
-            raise SystemExit(f"--set {item}: MPSParams has no field {name!r}")
-        extra[name] = parse_value(value)
-    params = MPSParams(**{"l0": args.l0, "dim": args.dim, **extra, "ppe_tol": 1e-13})
-    rest_noise.WIDTH, rest_noise.DEPTH = args.width, args.depth
-    particles = rest_noise.tank(args.dim, args.l0)
+    options = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic")
+    params = MPSParams(**{"l0": args.l0, "dim": args.dim, **options, **rest_noise.param_overrides(args.set),
+                          "ppe_tol": 1e-13})
+    particles = rest_noise.tank(args.dim, args.l0, args.width, args.depth)
     solver = MPSSolver(particles, params)
     for _ in range(args.warm):
         solver.step(args.dt)

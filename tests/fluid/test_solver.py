@@ -243,7 +243,8 @@ def test_the_increment_form_of_the_compressibility_leaves_water_at_rest_uncompre
         compression[form] = np.mean(solver.number_density[inner]) / solver.grad.n0 - 1
         row = f & (state.x[:, 1] < l0)
         floor_row[form] = np.mean(state.p[row]) / (RHO_G * (depth - l0 / 2)) - 1
-    assert compression["absolute"] == pytest.approx(kappa * RHO_G * depth / 2 / gamma, rel=0.1)
+    # kappa p / gamma at the column's mean pressure rho g H / 2 (measured within 0.4 % of it)
+    assert compression["absolute"] == pytest.approx(kappa * RHO_G * depth / 2 / gamma, rel=0.03)
     assert floor_row["absolute"] < -0.005
     assert abs(compression["increment"]) < 0.002
     assert abs(floor_row["increment"]) < 0.002
