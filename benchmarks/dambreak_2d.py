@@ -20,12 +20,13 @@ experiment's times, with no time shift, and the wall time.
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, surge_front
 
-EXPERIMENT = "/work/shared/reference/data/koshizuka_oka1996_exp_front_pysph.csv"
+EXPERIMENT = str(Path(__file__).parents[1] / "cases" / "data" / "koshizuka_oka1996_exp_front_pysph.csv")
 
 
 def dam_break(L: float, l0: float, courant: float, overrides: dict) -> MPSSolver:

@@ -82,7 +82,7 @@ def main():
     print(f"\n{'solver':>8} {'iterations':>10} {'time (s)':>9} {'residual':>9}")
     for method in ("amg", "jacobi"):
         t0 = time.perf_counter()
-        res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000)
+        res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000, theta=ppe.amg_strength(last.lap.n0))
         print(f"{method:>8} {res.iterations:>10} {time.perf_counter() - t0:>9.2f} {res.residual:>9.1e}")
 
 

@@ -20,7 +20,8 @@ DATA = Path(__file__).parent / "data"
 G = 9.81
 
 _BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, courant=0.2, dt_max=1e-3,
-             ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin", wall_pressure="ppe", shifting=0.0)
+             ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin", wall_pressure="ppe", shifting=0.0,
+             wall_friction="viscous")
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.146 / 40),
@@ -42,7 +43,8 @@ def scene(p: dict) -> Scene:
     lo = (0.0, 0.0, 0.0)[:dim]
     params = MPSParams(l0=l0, dim=dim, courant=p["courant"], dt_max=p["dt_max"], ppe_solver=p["ppe_solver"],
                        ppe_tol=p["ppe_tol"], re_lap=p["re_lap"], gradient=p["gradient"],
-                       wall_pressure=p["wall_pressure"], shifting=p["shifting"])
+                       wall_pressure=p["wall_pressure"], shifting=p["shifting"],
+                       wall_friction=p["wall_friction"])
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
     fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank)
     return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],

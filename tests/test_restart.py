@@ -116,9 +116,9 @@ def sorted_amg(monkeypatch):
     hierarchy rebuilt from the stored matrix is then the very same."""
     build = ppe._amg
 
-    def build_sorted(A):
+    def build_sorted(A, theta):
         A.sort_indices()
-        return build(A)
+        return build(A, theta)
 
     monkeypatch.setattr(ppe, "_amg", build_sorted)
 

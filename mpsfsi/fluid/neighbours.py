@@ -60,6 +60,8 @@ class NeighbourList:
         self.nbr = np.zeros((0, 0), np.int32)
         self.cnt = np.zeros(0, np.int32)
         self.cell_order = np.zeros(0, np.int64)
+        self._sub = np.zeros((0, 0), np.int32)
+        self._sub_cnt = np.zeros(0, np.int32)
         self.builds = 0
         self._x_ref = None
 
@@ -149,12 +151,18 @@ class NeighbourList:
             ``nbr[i, :cnt[i]]`` are the neighbours of particle i within ``radius``.
         cnt : ndarray, shape (n,), int32
             Number of neighbours of each particle.
+
+        Notes
+        -----
+        The two arrays are the list's own, overwritten by the next call: memory touched
+        for the first time is slow (page faults), and a 3D step restricts ~1e8 entries.
         """
         n = len(x)
-        cnt = np.empty(n, np.int32)
+        if len(self._sub_cnt) != n:
+            self._sub_cnt = np.empty(n, np.int32)
         cap = max(8, int(self.nbr.shape[1] * (radius / (self.radius + self.skin)) ** x.shape[1] * 1.5))
-        while True:
-            nbr = np.empty((n, cap), np.int32)
-            if not nk.restrict_neighbours(x, self.nbr, self.cnt, radius, nbr, cnt):
-                return nbr, cnt
-            cap = int(cnt.max() * 1.2) + 4
+        if self._sub.shape[0] != n or self._sub.shape[1] < cap:
+            self._sub = np.empty((n, cap), np.int32)
+        while nk.restrict_neighbours(x, self.nbr, self.cnt, radius, self._sub, self._sub_cnt):
+            self._sub = np.empty((n, int(self._sub_cnt.max() * 1.2) + 4), np.int32)
+        return self._sub, self._sub_cnt

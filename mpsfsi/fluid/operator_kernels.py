@@ -1,11 +1,14 @@
 """MPS particle-interaction kernels: kernel function (Eq 3), number density (Eq 9),
 asymmetry vector (Eq 11), gradient (Eq 4), divergence (Eq 5), Laplacian (Eq 6),
-ghost-pressure interpolation and the pairwise collision model.
+ghost-pressure interpolation, the pairwise collision model and the shear of a smooth
+wall (law of the wall).
 
 Every kernel loops (``prange``) over the destination particles ``rows`` and gathers
 over their neighbour lists ``nbr[i, :cnt[i]]``, keeping the pairs with r < re; it
 writes only ``out[rows]``. Prefactors such as ``D / n0`` are passed in as ``coef``.
 """
+import math
+
 import numpy as np
 
 from ._jit import njit, njit_inline, prange
@@ -74,8 +77,9 @@ def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_o
 
 
 @njit
-def laplacian(x, phi, nbr, cnt, rows, re, coef, out):
-    """Laplacian model, Eq 6: coef sum_j (phi_j - phi_i) W(r_ij), coef = 2 D / (lambda n0).
+def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
+    """Laplacian model, Eq 6: coef sum_j (phi_j - phi_i) W(r_ij), coef = 2 D / (lambda n0),
+    over the neighbours j with ``source[j]``.
 
     Parameters
     ----------
@@ -85,6 +89,9 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, out):
     nbr, cnt, rows, re
         See :func:`density_and_asymmetry`.
     coef : float, 1/m2
+    source : ndarray, shape (n,), bool
+        The particles that enter the sums (all, or the fluid where a wall model
+        stands in for the walls).
     out : ndarray, shape (n, m), out
         Units of phi / m2.
     """
@@ -96,6 +103,8 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, out):
             out[i, c] = 0.0
         for s in range(cnt[i]):
             j = nbr[i, s]
+            if not source[j]:
+                continue
             r = 0.0
             for d in range(dim):
                 r += (x[j, d] - x[i, d]) ** 2
@@ -396,3 +405,98 @@ def collision(x, v, nbr, cnt, rows, fluid, distance, wall_distance, restitution,
                 f = (1.0 + restitution) * vn / r2
             for d in range(dim):
                 out[i, d] -= f * (x[j, d] - x[i, d])
+
+
+def _sublayer_edge(karman, b):
+    """The y+ where the viscous sublayer u+ = y+ meets the log law u+ = ln(y+) / karman + b."""
+    y = 11.0
+    for _ in range(20):
+        y -= (y - math.log(y) / karman - b) / (1 - 1 / (karman * y))
+    return y
+
+
+KARMAN, LOG_LAW_B = 0.41, 5.2
+"""Law of the wall for a smooth wall: u+ = ln(y+) / KARMAN + LOG_LAW_B above the viscous
+sublayer (u+ = y+), the two meeting at y+ = SUBLAYER_EDGE (11.06)."""
+SUBLAYER_EDGE = _sublayer_edge(KARMAN, LOG_LAW_B)
+
+
+@njit_inline
+def friction_velocity(u, y, nu):
+    """Friction velocity u* = sqrt(tau_w / rho) (m/s) of a smooth wall under a tangential
+    speed ``u`` (m/s) at distance ``y`` (m) from it, in a fluid of viscosity ``nu`` (m2/s):
+    u / u* = y u* / nu in the viscous sublayer, ln(y u* / nu) / KARMAN + LOG_LAW_B above it."""
+    laminar = np.sqrt(nu * u / y)
+    if y * laminar / nu <= SUBLAYER_EDGE:
+        return laminar
+    s = u / (np.log(y * laminar / nu) / KARMAN + LOG_LAW_B)      # above the root: Newton falls monotonically
+    for _ in range(50):
+        ln = np.log(y * s / nu) / KARMAN + LOG_LAW_B
+        step = (s * ln - u) / (ln + 1.0 / KARMAN)
+        s -= step
+        if abs(step) <= 1e-12 * s:
+            break
+    return s
+
+
+@njit
+def wall_friction(x, v, nbr, cnt, rows, fluid, l0, nu, dt, out):
+    """Velocity change (m/s) over ``dt`` of the fluid particles next to a wall under the
+    shear of a smooth wall, tau_w = rho u*^2 (:func:`friction_velocity`).
+
+    A fluid particle with a wall, ghost or moving-boundary particle nearer than 1.5 l0
+    lies y = d - l0 / 2 from the wall's surface (d: the nearest such distance; the surface
+    lies half-way between the lattice rows). The shear acts on the particle's face
+    l0^(D-1) against its velocity relative to the wall, tangential to the wall (normal
+    n: the W-weighted mean of (r_i - r_j) over those wall particles, and the wall's
+    velocity their W-weighted mean velocity), so that the particle of mass rho l0^D
+    decelerates at u*^2 / l0; the change is capped at the tangential speed itself.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D), m
+    v : ndarray, shape (n, D), m/s
+    nbr, cnt, rows
+        See :func:`density_and_asymmetry`.
+    fluid : ndarray, shape (n,), bool
+    l0 : float, m
+    nu : float, m2/s
+    dt : float, s
+    out : ndarray, shape (n, D), m/s, out
+    """
+    dim = x.shape[1]
+    reach = 1.5 * l0
+    for k in prange(len(rows)):
+        i = rows[k]
+        normal = np.zeros(dim)
+        wall_v = np.zeros(dim)
+        total = 0.0
+        nearest = reach
+        for s in range(cnt[i]):
+            j = nbr[i, s]
+            if fluid[j]:
+                continue
+            r = np.sqrt(dist2(x, i, j))
+            if r >= reach:
+                continue
+            w = weight(r, reach)
+            nearest = min(nearest, r)
+            total += w
+            for d in range(dim):
+                normal[d] += w * (x[i, d] - x[j, d])
+                wall_v[d] += w * v[j, d]
+        for d in range(dim):
+            out[i, d] = 0.0
+        size = np.sqrt(np.sum(normal * normal))
+        if total == 0.0 or size == 0.0 or nearest <= 0.5 * l0:
+            continue
+        normal /= size
+        rel = v[i] - wall_v / total
+        rel -= np.sum(rel * normal) * normal
+        u = np.sqrt(np.sum(rel * rel))
+        if u == 0.0:
+            continue
+        ustar = friction_velocity(u, nearest - 0.5 * l0, nu)
+        change = min(dt * ustar * ustar / l0, u)
+        for d in range(dim):
+            out[i, d] = -change * rel[d] / u

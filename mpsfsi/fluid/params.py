@@ -17,6 +17,7 @@ SURFACE_PRESSURES = ("zero", "hydrostatic")
 WALL_PRESSURES = ("mirror", "ppe")
 WALL_SOURCES = ("all", "none")
 COMPRESSIBILITY_FORMS = ("absolute", "increment")
+WALL_FRICTIONS = ("viscous", "log-law")
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,15 @@ class MPSParams:
         change from the last step, s (p - p_n), no bias at rest; it damps a pressure that
         alternates from step to step (at dt = 1e-3 s in a 3D tank with kappa = 4.5e-8,
         which gives the s the default has at 1e-4 s).
+    wall_friction : {'viscous', 'log-law'}
+        The walls' shear on the water. 'viscous': the walls' particles (at rest, or at the
+        moving boundary's velocity) enter the viscous term of Eq 6: no slip, resolved only
+        where the boundary layer spans particles (a laminar sheet of water 1e-6 m2/s thin
+        at a 4 mm spacing feels almost none). 'log-law': the walls leave the viscous term,
+        and a fluid particle next to a wall feels the shear tau_w = rho u*^2 of a smooth
+        wall from the law of the wall (u+ = ln(y+) / 0.41 + 5.2, the viscous sublayer
+        u+ = y+ below y+ = 11.06; ``operator_kernels.wall_friction``), at its distance
+        from the wall's surface, with no coefficient to choose.
     collision : bool
         Apply the pairwise collision model.
     collision_distance : float, in units of l0
@@ -156,6 +166,7 @@ class MPSParams:
     cavitation: bool = False
     compressibility: float = 4.5e-10
     compressibility_form: str = "absolute"
+    wall_friction: str = "viscous"
     collision: bool = True
     collision_distance: float = 0.5
     wall_collision_distance: float = 0.8
@@ -200,6 +211,8 @@ class MPSParams:
             _fail("gradient", self.gradient, f"must be one of {', '.join(GRADIENTS)}")
         if self.compressibility_form not in COMPRESSIBILITY_FORMS:
             _fail("compressibility_form", self.compressibility_form, f"must be one of {', '.join(COMPRESSIBILITY_FORMS)}")
+        if self.wall_friction not in WALL_FRICTIONS:
+            _fail("wall_friction", self.wall_friction, f"must be one of {', '.join(WALL_FRICTIONS)}")
         if self.surface_pressure not in SURFACE_PRESSURES:
             _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):

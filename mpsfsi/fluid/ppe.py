@@ -31,8 +31,32 @@ class PPEConvergenceError(RuntimeError):
     """The pressure solve did not reach its tolerance."""
 
 
+class CSRBuffers:
+    """Storage of the column indices and values that successive :func:`assemble` calls reuse.
+
+    Memory written for the first time is slow (page faults): on the 2-core development
+    machine filling the 23-million-entry PPE of a 3D step took 0.61 s into fresh arrays
+    and 0.18 s into the same arrays again. A matrix assembled on these buffers is
+    overwritten by the next assembly on them.
+    """
+
+    GROWTH = 1.25
+    """Capacity allocated, relative to the entries asked for, when the buffers grow."""
+
+    def __init__(self):
+        self.indices = np.empty(0, np.int32)
+        self.data = np.empty(0)
+
+    def take(self, nnz: int) -> tuple[np.ndarray, np.ndarray]:
+        """Arrays of ``nnz`` column indices (int32) and values (float64)."""
+        if nnz > len(self.data):
+            capacity = int(nnz * self.GROWTH)
+            self.indices, self.data = np.empty(capacity, np.int32), np.empty(capacity)
+        return self.indices[:nnz], self.data[:nnz]
+
+
 def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: float,
-             diag_surface: float) -> sp.csr_matrix:
+             diag_surface: float, buffers: CSRBuffers | None = None) -> sp.csr_matrix:
     """PPE matrix as CSR (two Numba passes: count, then fill).
 
     Parameters
@@ -52,6 +76,8 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     shift : float, 1/m2
         Diagonal shift of the rows off the surface.
     diag_surface : float, 1/m2
+    buffers : CSRBuffers, optional
+        Storage to assemble into (default: fresh arrays).
 
     Returns
     -------
@@ -63,8 +89,7 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     pk.count_entries(x, nbr, cnt, rows, row_of, surface, re, counts)
     indptr = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
-    indices = np.empty(indptr[-1], np.int32)
-    data = np.empty(indptr[-1])
+    indices, data = (buffers or CSRBuffers()).take(int(indptr[-1]))
     if pk.fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surface, indptr, indices, data):
         k = int(np.flatnonzero(~np.isfinite(data[indptr[:-1]]))[0])
         raise ValueError(f"PPE matrix row {k} (particle {rows[k]}) is not finite: a particle position "
@@ -151,11 +176,34 @@ class PPEResult:
     rebuilt: bool = False
 
 
-def _amg(A):
+STRONG_WEIGHT = 0.5
+"""Kernel weight W (Eq 3) from which a neighbour is a strong connection of the AMG coarsening.
+
+PyAMG's symmetric strength keeps a_kl with |a_kl| >= theta sqrt(a_kk a_ll); with
+|a_kl| = c W(r_kl) and a_kk ~ c n0 in the water, theta = STRONG_WEIGHT / n0 keeps the
+neighbours nearer than 0.61 re (2.4 l0 at re = 4.01 l0). With theta = 0 every neighbour
+within re is strong, an aggregate spans a whole stencil and the coarse level is too
+small: on a 3D dam-break PPE of 35,776 rows the first coarse level had 87 rows and CG
+took 10 iterations, with theta = 1 / (2 n0) 675 rows and 7 iterations
+(``benchmarks/fluid_step.py``, README "Fluid solver cost")."""
+
+
+def amg_strength(n0: float) -> float:
+    """The symmetric-strength threshold theta of the AMG coarsening for the PPE of a
+    Laplacian whose full-lattice number density is ``n0`` (:data:`STRONG_WEIGHT`)."""
+    return STRONG_WEIGHT / n0
+
+
+def _amg(A, theta: float):
     # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
-    # estimate, so that runs are reproducible
+    # estimate, so that runs are reproducible; one forward Gauss-Seidel sweep before the
+    # coarse correction and one backward after keep the V-cycle symmetric (as CG needs) at
+    # half the sweeps of PyAMG's default symmetric pair on each side
     smooth = ("jacobi", {"weighting": "local"})
-    return pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", smooth=smooth).aspreconditioner(cycle="V")
+    return pyamg.smoothed_aggregation_solver(
+        A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=smooth,
+        presmoother=("gauss_seidel", {"sweep": "forward"}),
+        postsmoother=("gauss_seidel", {"sweep": "backward"})).aspreconditioner(cycle="V")
 
 
 class PPESolver:
@@ -169,6 +217,9 @@ class PPESolver:
     maxiter : int
     amg_reuse : int
         Most solves one AMG hierarchy serves.
+    theta : float
+        Strength threshold of the AMG coarsening (:func:`amg_strength`; 0: every
+        connection is strong).
 
     Notes
     -----
@@ -184,13 +235,14 @@ class PPESolver:
     GROWTH = 1.5
     """Iteration growth (relative to the first solve with a hierarchy) that triggers a rebuild."""
 
-    def __init__(self, method: str = "amg", tol: float = 1e-8, maxiter: int = 1000, amg_reuse: int = 1):
+    def __init__(self, method: str = "amg", tol: float = 1e-8, maxiter: int = 1000, amg_reuse: int = 1,
+                 theta: float = 0.0):
         if method not in SOLVERS:
             raise ValueError(f"method = {method!r}: must be one of {', '.join(SOLVERS)}")
-        self.method, self.tol, self.maxiter, self.amg_reuse = method, tol, maxiter, amg_reuse
+        self.method, self.tol, self.maxiter, self.amg_reuse, self.theta = method, tol, maxiter, amg_reuse, theta
         self.builds = 0
         self._M = None
-        self.matrix = None         # the matrix the hierarchy was built from
+        self.matrix = None         # a copy of the matrix the hierarchy was built from
         self._slot = None          # particle id -> row of the hierarchy
         self._uses = 0
         self._first_iterations = 0
@@ -206,7 +258,8 @@ class PPESolver:
                 if perm.min(initial=0) < 0:
                     perm = None
         if perm is None:
-            self._M, self.matrix = _amg(A), A
+            self.matrix = A.copy()          # the hierarchy keeps its matrix; A's storage may be reused
+            self._M = _amg(self.matrix, self.theta)
             self._size = len(ids)
             self._slot = np.full(int(ids.max(initial=-1)) + 1, -1, np.int64)
             self._slot[ids] = np.arange(len(ids))
@@ -331,7 +384,7 @@ class PPESolver:
 
 
 def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-8,
-          maxiter: int = 1000, x0: np.ndarray | None = None) -> PPEResult:
+          maxiter: int = 1000, x0: np.ndarray | None = None, theta: float = 0.0) -> PPEResult:
     """Solve one system A p = b (a fresh :class:`PPESolver`; see :meth:`PPESolver.solve`).
 
     Parameters
@@ -348,6 +401,8 @@ def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-
         Most Krylov iterations.
     x0 : ndarray, shape (m,), optional
         Initial guess.
+    theta : float
+        Strength threshold of the AMG coarsening (:func:`amg_strength`).
 
     Returns
     -------
@@ -359,4 +414,4 @@ def solve(A: sp.csr_matrix, b: np.ndarray, method: str = "amg", tol: float = 1e-
     ValueError
         When ``method`` is not one of the solvers.
     """
-    return PPESolver(method, tol, maxiter).solve(A, b, x0)
+    return PPESolver(method, tol, maxiter, theta=theta).solve(A, b, x0)

@@ -71,7 +71,8 @@ class MPSSolver:
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None
         Matrix and right-hand side of the last PPE solve, for diagnostics and benchmarks
-        (rows: :attr:`ppe_rows`).
+        (rows: :attr:`ppe_rows`); the next step assembles into the matrix's storage
+        (copy it to keep it).
     switches : (ndarray, ndarray) or None
         The discrete decisions of the last PPE, shape (n,) bool each, original order:
         the dry wall particles and the p = 0 rows (free surface, dry walls and, with
@@ -130,7 +131,9 @@ class MPSSolver:
         self._density = np.zeros(particles.n)
         self._list = NeighbourList(lo, hi, max(params.re_grad, params.re_lap) * l0, params.skin * l0)
         self._steps_since_sort = 0
-        self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse)
+        self._csr = ppe.CSRBuffers()
+        self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
+                                  ppe.amg_strength(self.lap.n0))
         self._index_kinds()
 
     # --- state in the caller's order -------------------------------------------
@@ -316,11 +319,18 @@ class MPSSolver:
         lap_time("neighbours")
         x, v, f = self._x, self._v, self._fluid
         accel = np.broadcast_to(g, (len(f), dim))
+        fluid = self._kind == FLUID
+        log_law = P.wall_friction == "log-law"
         if P.nu > 0:
             lap = np.empty_like(v)
-            ok.laplacian(x, v, self._list.nbr, self._list.cnt, f, re_lap, coef_lap, lap)
+            ok.laplacian(x, v, self._list.nbr, self._list.cnt, f, re_lap, coef_lap,
+                         fluid if log_law else np.ones_like(fluid), lap)
             accel = accel + P.nu * lap[f]
         v[f] += dt * accel
+        if log_law:
+            dv = np.empty_like(v)
+            ok.wall_friction(x, v, self._list.nbr, self._list.cnt, f, fluid, P.l0, P.nu, dt, dv)
+            v[f] += dv[f]
         x[f] += dt * v[f]
         x[self._moving] += dt * v[self._moving]
         lap_time("rest")
@@ -341,7 +351,6 @@ class MPSSolver:
 
         # 3. number density (Eq 9) and free surface (Eqs 10-11)
         m = self._members
-        fluid = self._kind == FLUID
         asym, wall_part = np.empty_like(x), np.empty_like(x)
         ok.density_and_asymmetry(x, nbr, cnt, m, fluid, re_grad, coef_grad, self._density, asym, wall_part)
         beta, interior = P.surface_thresholds
@@ -383,7 +392,7 @@ class MPSSolver:
         surf = ppe_surface[m]
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         shift = rho * P.compressibility / dt**2
-        A = ppe.assemble(*args, shift, coef_lap * self.lap.n0)
+        A = ppe.assemble(*args, shift, coef_lap * self.lap.n0, self._csr)
         b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
         if P.compressibility_form == "increment":
             b[~surf] += shift * self._p_ppe[m[~surf]]

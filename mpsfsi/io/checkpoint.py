@@ -271,7 +271,7 @@ def restore_fluid(f, state: dict):
     for name, value in state["ppe"].items():
         setattr(f._ppe, name, _copy(value))
     A = state["amg_matrix"]
-    f._ppe._M, f._ppe.matrix = (ppe._amg(A) if A is not None else None), A
+    f._ppe._M, f._ppe.matrix = (ppe._amg(A, f._ppe.theta) if A is not None else None), A
     return A
 
 

@@ -64,7 +64,7 @@ def test_laplacian_of_r2_is_2d(dim):
     c = lattice_constants(dim, re, 1.0)
     phi = np.sum((x - 0.3) ** 2, axis=1)[:, None]
     out = np.zeros_like(phi)
-    ok.laplacian(x, phi, nl.nbr, nl.cnt, rows, re, 2 * dim / (c.lam * c.n0), out)
+    ok.laplacian(x, phi, nl.nbr, nl.cnt, rows, re, 2 * dim / (c.lam * c.n0), np.ones(len(x), np.bool_), out)
     # round-off of ~260 terms of size ~ |x|^2 ~ 50
     np.testing.assert_allclose(out[rows, 0], 2 * dim, rtol=1e-11)
 
@@ -209,3 +209,58 @@ def test_density_and_surface_vector(dim):
     np.testing.assert_allclose(open_asymmetry(f[against], wall_part[against]), 0.0, atol=1e-13)
     np.testing.assert_array_equal(wall_part[inner_top], 0.0)
     np.testing.assert_allclose(open_asymmetry(f[inner_top], wall_part[inner_top]), f[inner_top], rtol=1e-14)
+
+
+def test_the_friction_velocity_follows_the_law_of_the_wall():
+    nu = 1e-6
+    # viscous sublayer (y+ = y u* / nu = 1): tau_w = rho nu u / y
+    assert ok.friction_velocity(0.01, 1e-4, nu) == pytest.approx(np.sqrt(nu * 0.01 / 1e-4), rel=1e-15)
+    # log layer: u / u* = ln(y+) / 0.41 + 5.2
+    for u, y in [(2.0, 2e-3), (0.5, 1e-3), (5.0, 1e-2)]:
+        s = ok.friction_velocity(u, y, nu)
+        assert y * s / nu > ok.SUBLAYER_EDGE
+        assert u / s == pytest.approx(np.log(y * s / nu) / ok.KARMAN + ok.LOG_LAW_B, rel=1e-12)
+    # the two meet at the sublayer's edge: u* is continuous in u there
+    y = 1e-3
+    u_edge = ok.SUBLAYER_EDGE ** 2 * nu / y
+    below, above = (ok.friction_velocity(u_edge * (1 + e), y, nu) for e in (-1e-9, 1e-9))
+    assert above == pytest.approx(below, rel=1e-8)
+
+
+def _sheet_over_a_floor(dim, l0=0.01):
+    """Four rows of fluid over three rows of wall that reach 3 l0 beyond them sideways."""
+    lo, hi = np.zeros(dim), np.full(dim, 6 * l0)
+    hi[1] = 4 * l0
+    wall_lo, wall_hi = lo - 3 * l0, hi + 3 * l0
+    wall_lo[1], wall_hi[1] = -3 * l0, 0.0
+    x = np.concatenate([lattice(lo, hi, l0), lattice(wall_lo, wall_hi, l0)])
+    fluid = np.zeros(len(x), np.bool_)
+    fluid[:len(lattice(lo, hi, l0))] = True
+    nl = NeighbourList(x.min(0) - l0, x.max(0) + l0, 2.1 * l0)
+    nl.build(x)
+    return x, fluid, nl
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_wall_shear_slows_the_first_row_along_the_wall(dim):
+    l0, nu, dt, U = 0.01, 1e-6, 1e-3, 1.5
+    x, fluid, nl = _sheet_over_a_floor(dim, l0)
+    rows = np.flatnonzero(fluid)
+    first = rows[x[rows, 1] < l0]
+    v = np.zeros_like(x)
+    v[fluid, 0] = U
+    v[fluid, 1] = -0.3                     # towards the floor: the normal part feels no shear
+    out = np.full_like(x, np.nan)
+    ok.wall_friction(x, v, nl.nbr, nl.cnt, rows, fluid, l0, nu, dt, out)
+    # the particle of mass rho l0^D under rho u*^2 on its face l0^(D-1), y = l0 / 2
+    expected = -dt * ok.friction_velocity(U, l0 / 2, nu) ** 2 / l0
+    np.testing.assert_allclose(out[first, 0], expected, rtol=1e-12)
+    np.testing.assert_allclose(out[first, 1:], 0.0, atol=1e-12 * abs(expected))      # round-off of the normal
+    np.testing.assert_array_equal(out[np.setdiff1d(rows, first)], 0.0)      # the rows above touch no wall
+    # a wall moving with the water exerts none; a long step stops the sheet and does not reverse it
+    v[~fluid, 0] = U
+    ok.wall_friction(x, v, nl.nbr, nl.cnt, rows, fluid, l0, nu, dt, out)
+    np.testing.assert_allclose(out[rows], 0.0, atol=1e-12 * abs(expected))
+    v[~fluid, 0] = 0.0
+    ok.wall_friction(x, v, nl.nbr, nl.cnt, rows, fluid, l0, nu, 1e3, out)
+    np.testing.assert_allclose(out[first, 0], -U, rtol=1e-15)

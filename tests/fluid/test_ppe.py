@@ -11,10 +11,10 @@ from mpsfsi.fluid.seeding import box_tank, fluid_block
 from mpsfsi.fluid.solver import MPSParams, MPSSolver
 
 
-def system(dim, shift=1e-3, seed=0):
-    """A jittered water block whose top two rows are Dirichlet (free surface)."""
+def system(dim, shift=1e-3, seed=0, hi=None):
+    """A jittered water block (default 12 x 8 or 7 x 6 x 5 l0) whose top two rows are Dirichlet (free surface)."""
     l0, re = 1.0, 4.01
-    hi = (12.0, 8.0) if dim == 2 else (7.0, 6.0, 5.0)
+    hi = hi or ((12.0, 8.0) if dim == 2 else (7.0, 6.0, 5.0))
     x = fluid_block(np.zeros(dim), hi, l0).x
     x += 0.15 * np.random.default_rng(seed).uniform(-1, 1, x.shape)
     nl = NeighbourList(x.min(0) - 1, x.max(0) + 1, re)
@@ -50,6 +50,18 @@ def test_amg_needs_fewer_iterations_than_jacobi():
     A = system(2, shift=0.0)
     b = np.ones(A.shape[0])
     assert ppe.solve(A, b, "amg", 1e-10).iterations < ppe.solve(A, b, "jacobi", 1e-10).iterations
+
+
+@pytest.mark.parametrize("dim, hi", [(2, (60.0, 40.0)), (3, (16.0, 14.0, 12.0))])
+def test_the_coarsening_keeps_the_near_neighbours_strong(dim, hi):
+    """With every neighbour within re strong (theta = 0) an aggregate spans a stencil: the
+    coarse level is smaller and CG needs more iterations than with theta = amg_strength(n0)."""
+    A = system(dim, shift=0.0, hi=hi)
+    b = np.ones(A.shape[0])
+    n0 = lattice_constants(dim, 4.01, 1.0).n0
+    near, every = (ppe.solve(A, b, "amg", 1e-10, theta=t) for t in (ppe.amg_strength(n0), 0.0))
+    assert near.converged and every.converged
+    assert near.iterations < every.iterations
 
 
 def test_zero_right_hand_side_and_non_convergence():

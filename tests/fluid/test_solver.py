@@ -40,6 +40,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("shifting", 0.5, "shifting = 0.5"), ("shifting", True, "shifting = True"),
     ("surface_pressure", "half", "surface_pressure = 'half'"),
     ("compressibility_form", "relative", "compressibility_form = 'relative'"),
+    ("wall_friction", "slip", "wall_friction = 'slip'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
