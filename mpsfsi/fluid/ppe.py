@@ -48,7 +48,18 @@ class CSRBuffers:
         self.data = np.empty(0)
 
     def take(self, nnz: int) -> tuple[np.ndarray, np.ndarray]:
-        """Arrays of ``nnz`` column indices (int32) and values (float64)."""
+        """Arrays for ``nnz`` matrix entries, views of the buffers (grown if needed).
+
+        Parameters
+        ----------
+        nnz : int
+            Entries of the matrix to assemble.
+
+        Returns
+        -------
+        indices : ndarray, shape (nnz,), int32
+        data : ndarray, shape (nnz,), float64
+        """
         if nnz > len(self.data):
             capacity = int(nnz * self.GROWTH)
             self.indices, self.data = np.empty(capacity, np.int32), np.empty(capacity)
@@ -189,8 +200,18 @@ took 10 iterations, with theta = 1 / (2 n0) 675 rows and 7 iterations
 
 
 def amg_strength(n0: float) -> float:
-    """The symmetric-strength threshold theta of the AMG coarsening for the PPE of a
-    Laplacian whose full-lattice number density is ``n0`` (:data:`STRONG_WEIGHT`)."""
+    """The symmetric-strength threshold of the AMG coarsening (:data:`STRONG_WEIGHT`).
+
+    Parameters
+    ----------
+    n0 : float
+        Full-lattice number density of the Laplacian's radius (Eq 9, dimensionless).
+
+    Returns
+    -------
+    float
+        theta = STRONG_WEIGHT / n0.
+    """
     return STRONG_WEIGHT / n0
 
 
