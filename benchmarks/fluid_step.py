@@ -3,8 +3,10 @@
 A water column L x 2L x L in a tank 4L x 2.5L x L (one wall + two ghost layers), with
 L / l0 chosen for about 2e4 and 1e5 fluid particles (5e5 with --large). For each set:
 median time per phase over several steps, particle-steps per second, PPE iterations;
-then the log-log slope of step time vs N, the SpMV memory bandwidth of the PPE matrix
-against a NumPy copy measured in the same run, and AMG-CG vs Jacobi-CG on one PPE.
+then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
+r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
+memory bandwidth of the PPE matrix against a NumPy copy measured in the same run, and
+AMG-CG vs Jacobi-CG on one PPE.
 
     python benchmarks/fluid_step.py [--large] [--steps 5]
 """
@@ -14,6 +16,8 @@ import time
 import numpy as np
 
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
+from mpsfsi.fluid import operator_kernels as ok
+from mpsfsi.fluid.neighbours import NeighbourList
 from mpsfsi.fluid.particles import FLUID
 
 PHASES = ("neighbours", "density", "ppe_assembly", "ppe_solve", "rest")
@@ -49,6 +53,23 @@ def spmv_bandwidth(A):
     return nbytes / t, t
 
 
+def density_pass(solver):
+    """Median time of the number-density and asymmetry pass (Eqs 9, 11) at r_e = re_lap l0 over
+    lists of exactly that radius, the particles in cell order; and the interactions it sums."""
+    P, x = solver.params, solver.particles.x
+    re = P.re_lap * P.l0
+    nl = NeighbourList(x.min(0) - P.l0, x.max(0) + P.l0, re)
+    nl.build(x)
+    x = np.ascontiguousarray(x[nl.cell_order])
+    nl.build(x)
+    fluid = solver.particles.kind[nl.cell_order] == FLUID
+    n_out, f_out, fw_out = np.empty(len(x)), np.empty_like(x), np.empty_like(x)
+    rows = np.arange(len(x))
+    t = median_of(lambda: ok.density_and_asymmetry(x, nl.nbr, nl.cnt, rows, fluid, re, P.dim / solver.lap.n0,
+                                                   n_out, f_out, fw_out), 5)
+    return t, int(nl.cnt.sum())
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--large", action="store_true", help="also run the 5e5-particle set")
@@ -73,6 +94,9 @@ def main():
     n, t = np.array(rows).T
     if len(n) > 1:
         print(f"\nlog-log slope of step time vs N: {np.polyfit(np.log(n), np.log(t), 1)[0]:.2f}")
+    t_density, pairs = density_pass(last)
+    print(f"\nnumber density at r_e = {last.params.re_lap} l0 ({last.particles.n} particles, {pairs / last.particles.n:.0f} "
+          f"neighbours each): {t_density * 1e3:.1f} ms, {t_density / pairs * 1e9:.2f} ns per interaction")
     A, b = last.ppe_system
     bw, t_spmv = spmv_bandwidth(A)
     copy = copy_bandwidth()

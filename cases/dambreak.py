@@ -33,7 +33,8 @@ PRESETS = {
 The presets use the Laplacian radius 3.1 l0 and the p_j - p_min gradient: with the
 paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surface at
 t = 0.096 s at L/40 (pressure growing 6.5x per step); this pair reached 0.4 s at
-L/20 and L/40."""
+L/20 and L/40. ``wall_friction`` is ``MPSParams.wall_friction`` ('log-law': the shear
+of a smooth floor from the law of the wall)."""
 
 
 def scene(p: dict) -> Scene:
