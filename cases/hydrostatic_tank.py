@@ -20,6 +20,14 @@ _BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_ma
              ppe_solver="amg", rho=1000.0,
              gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero", settle=0.0, settle_damping=0.01,
              compressibility=4.5e-10, compressibility_form="absolute")
+AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic",
+               compressibility=4.5e-8, compressibility_form="increment")
+"""The fluid that holds the water at rest, as case parameters (and ``MPSParams`` fields): the
+corrected gradient, mirror walls, shifting 1e-3, the hydrostatic surface value and the
+compressibility 4.5e-8 on the pressure's change. With it the coarse tank stays at rest for 20 s
+(10,000 steps of 2e-3 s) in 2D and 3D; with the defaults (the paper's fluid) it does not
+(README, "Stability at the extremes")."""
+
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.01),

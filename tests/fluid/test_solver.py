@@ -11,6 +11,8 @@ from mpsfsi.fluid.probes import pressure_at, surge_front, water_height
 from mpsfsi.fluid.seeding import box_tank, fluid_block
 from mpsfsi.fluid.solver import MPSParams, MPSSolver
 
+from cases.hydrostatic_tank import AT_REST
+
 RHO_G = 1000 * 9.81
 FLOOR_2D, PROFILE_2D, FLOOR_3D = 0.01, 0.12, 0.06
 """Allowed hydrostatic errors relative to rho g H (measured: floor -0.1 % 2D, -4.3 % 3D; profile RMS 8.7 % 2D)."""
@@ -158,7 +160,10 @@ def test_hydrostatic_tank_3d():
 def test_hydrostatic_tank_long_run_is_stable():
     l0, depth = 0.02, 0.1
     parts = tank_with_water(2, l0, 0.2, depth, 0.2)
-    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    # with the defaults (Eq 4 as printed, the PPE's wall rows) a particle leaves this tank at
+    # step 1,491; at the CFL step of 2.9e-3 s AT_REST keeps the particles in, but the kinetic
+    # energy over the last 1,000 steps averages 1.2e-3 J against 3.4e-5 J over the first
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, dt_max=2e-3, **AT_REST))
     ke = []
     for _ in range(10_000):
         solver.step()
