@@ -6,7 +6,7 @@ median time per phase over several steps, particle-steps per second, PPE iterati
 then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
 r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
 memory bandwidth of the PPE matrix against a NumPy copy measured in the same run, and
-AMG-CG vs Jacobi-CG on one PPE.
+AMG-CG (with the coarsening's strength threshold and with 0) vs Jacobi-CG on one PPE.
 
     python benchmarks/fluid_step.py [--large] [--steps 5]
 """
@@ -14,6 +14,7 @@ import argparse
 import time
 
 import numpy as np
+import pyamg
 
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
 from mpsfsi.fluid import operator_kernels as ok
@@ -103,11 +104,18 @@ def main():
     print(f"\nPPE matrix {A.shape[0]} rows, {A.nnz} nonzeros ({A.nnz / A.shape[0]:.0f} per row)")
     print(f"SpMV {t_spmv * 1e3:.1f} ms: {bw / 1e9:.1f} GB/s; NumPy copy {copy / 1e9:.1f} GB/s "
           f"(SpMV at {bw / copy:.0%} of copy)")
-    print(f"\n{'solver':>8} {'iterations':>10} {'time (s)':>9} {'residual':>9}")
-    for method in ("amg", "jacobi"):
+    print(f"\n{'solver':>14} {'iterations':>10} {'time (s)':>9} {'residual':>9}  AMG levels (rows)")
+    theta = ppe.amg_strength(last.lap.n0)
+    for name, method, t in (("amg", "amg", theta), ("amg theta = 0", "amg", 0.0), ("jacobi", "jacobi", theta)):
         t0 = time.perf_counter()
-        res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000, theta=ppe.amg_strength(last.lap.n0))
-        print(f"{method:>8} {res.iterations:>10} {time.perf_counter() - t0:>9.2f} {res.residual:>9.1e}")
+        res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000, theta=t)
+        elapsed = time.perf_counter() - t0
+        levels = ""
+        if method == "amg":
+            ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", strength=("symmetric", {"theta": t}),
+                                                   smooth=("jacobi", {"weighting": "local"}))
+            levels = " ".join(str(level.A.shape[0]) for level in ml.levels)
+        print(f"{name:>14} {res.iterations:>10} {elapsed:>9.2f} {res.residual:>9.1e}  {levels}")
 
 
 if __name__ == "__main__":

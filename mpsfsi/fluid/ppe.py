@@ -35,9 +35,10 @@ class CSRBuffers:
     """Storage of the column indices and values that successive :func:`assemble` calls reuse.
 
     Memory written for the first time is slow (page faults): on the 2-core development
-    machine filling the 23-million-entry PPE of a 3D step took 0.61 s into fresh arrays
-    and 0.18 s into the same arrays again. A matrix assembled on these buffers is
-    overwritten by the next assembly on them.
+    machine the assembly of the 23-million-entry PPE of the 212,652-particle set of
+    ``benchmarks/fluid_step.py`` took 0.88 s per step into fresh arrays and takes 0.41 s
+    into reused ones. A matrix assembled on these buffers is overwritten by the next
+    assembly on them.
     """
 
     GROWTH = 1.25
@@ -194,9 +195,9 @@ PyAMG's symmetric strength keeps a_kl with |a_kl| >= theta sqrt(a_kk a_ll); with
 |a_kl| = c W(r_kl) and a_kk ~ c n0 in the water, theta = STRONG_WEIGHT / n0 keeps the
 neighbours nearer than 0.61 re (2.4 l0 at re = 4.01 l0). With theta = 0 every neighbour
 within re is strong, an aggregate spans a whole stencil and the coarse level is too
-small: on a 3D dam-break PPE of 35,776 rows the first coarse level had 87 rows and CG
-took 10 iterations, with theta = 1 / (2 n0) 675 rows and 7 iterations
-(``benchmarks/fluid_step.py``, README "Fluid solver cost")."""
+small: on the 131,620-row PPE of the 212,652-particle 3D dam break of
+``benchmarks/fluid_step.py`` the first coarse level has 305 rows and CG takes 17
+iterations, with theta = 1 / (2 n0) 1,093 rows and 12 iterations."""
 
 
 def amg_strength(n0: float) -> float:
