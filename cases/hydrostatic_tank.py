@@ -16,27 +16,26 @@ from mpsfsi.case import Metric, resolve_params
 from mpsfsi.fluid.params import MPSParams
 from mpsfsi.scene import Fluid, FluidBlock, PressureProbe, Scene, Tank
 
-_BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
-             ppe_solver="amg", rho=1000.0,
-             gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero", settle=0.0, settle_damping=0.01,
-             compressibility=4.5e-10, compressibility_form="absolute")
 AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic",
                compressibility=4.5e-8, compressibility_form="increment")
-"""The fluid that holds the water at rest, as case parameters (and ``MPSParams`` fields): the
-corrected gradient, mirror walls, shifting 1e-3, the hydrostatic surface value and the
-compressibility 4.5e-8 on the pressure's change. With it the coarse tank stays at rest for 20 s
-(10,000 steps of 2e-3 s) in 2D and 3D; with the defaults (the paper's fluid) it does not
-(README, "Stability at the extremes")."""
+"""The defaults: the fluid that holds the water at rest (case parameters and ``MPSParams``
+fields): the corrected gradient, mirror walls, shifting 1e-3, the hydrostatic surface value
+and the compressibility 4.5e-8 on the pressure's change. With it the coarse tank stays at
+rest for 20 s (10,000 steps of 2e-3 s) in 2D and 3D (README, "Stability at the extremes")."""
+PAPER_FLUID = dict(gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero",
+                   compressibility=4.5e-10, compressibility_form="absolute")
+"""The paper's fluid (Eq 4, wall particles in the PPE, p = 0 on the surface, the compressibility
+of water on the pressure): over 20 s the 2D coarse tank's floor pressure ends 17 % off rho g H."""
+_BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
+             ppe_solver="amg", rho=1000.0, settle=0.0, settle_damping=0.01, **AT_REST)
 
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.01),
 }
 """``coarse``: 3D, l0 = 0.02 (1,000 fluid particles); ``--set dim=2`` for the 2D tank. The fluid's
-fields (``gradient`` ... ``compressibility_form``) are those of ``MPSParams``: with the corrected
-gradient, mirror walls, shifting 1e-3, the hydrostatic surface value and the compressibility
-4.5e-8 on the pressure's change, the 3D tank stays at rest for 20 s (10,000 steps; README,
-"Stability at the extremes")."""
+fields (``gradient`` ... ``compressibility_form``) are those of ``MPSParams``, by default
+:data:`AT_REST`; ``--set`` the entries of :data:`PAPER_FLUID` for the paper's fluid."""
 
 
 def scene(p: dict) -> Scene:

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import mpsfsi
-from cases.hydrostatic_tank import AT_REST
 from mpsfsi.errors import DivergenceError
 
 RUBBER = {}
@@ -110,13 +109,12 @@ def test_tank_at_rest_with_courant_near_one(courant):
 
 @pytest.mark.slow
 def test_tank_at_rest_for_20_seconds():
-    """The 2D tank at rest for 20 s of physical time (10,000 steps of 2e-3 s) with ``AT_REST``:
-    no particle escapes, the floor pressure stays within 5 % of rho g H and the kinetic energy
-    ends below half its peak (measured: +0.71 %, 0.25). The case's default, the paper's fluid,
-    ends 17 % off rho g H; with the compressibility on the absolute pressure a particle leaves
-    the tank at step 9,648."""
-    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"dim": 2, "t_end": 20.0, **AT_REST},
-                                      progress=False)
+    """The 2D tank at rest for 20 s of physical time (10,000 steps of 2e-3 s) with the case's
+    fluid (``hydrostatic_tank.AT_REST``): no particle escapes, the floor pressure stays within
+    5 % of rho g H and the kinetic energy ends below half its peak (measured: +0.71 %, 0.25).
+    The paper's fluid (``PAPER_FLUID``) ends 17 % off rho g H; with the compressibility on the
+    absolute pressure a particle leaves the tank at step 9,648."""
+    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"dim": 2, "t_end": 20.0}, progress=False)
     assert m["escaped_particles"].value == 0
     assert abs(m["bottom_pressure"].rel_error) < 0.05
     assert m["kinetic_energy_final_over_peak"].value < 0.5
@@ -124,12 +122,12 @@ def test_tank_at_rest_for_20_seconds():
 
 @pytest.mark.slow
 def test_3d_tank_at_rest_for_10000_steps():
-    """The 3D coarse tank (1,000 particles) at rest for 20 s, 10,000 steps of 2e-3 s, with
-    ``AT_REST``: no particle escapes, the floor pressure stays
+    """The 3D coarse tank (1,000 particles) at rest for 20 s, 10,000 steps of 2e-3 s, with the
+    case's fluid (``AT_REST``): no particle escapes, the floor pressure stays
     within 2 % of rho g H and the kinetic energy below 1e-4 J (measured: +0.86 %, at most
     1.25e-5 J, at the end). With the compressibility on the absolute pressure a particle
     leaves the tank at step 2,997."""
-    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {**AT_REST, "t_end": 20.0}, progress=False)
+    _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"t_end": 20.0}, progress=False)
     assert m["steps"].value >= 10_000
     assert m["escaped_particles"].value == 0
     assert abs(m["bottom_pressure"].rel_error) < 0.02
