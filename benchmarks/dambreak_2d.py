@@ -2,8 +2,8 @@
 
 Speed (default): Koshizuka & Oka's column scaled to L = 1 m: water 1 m x 2 m in a
 tank 4 m long, l0 = 0.01 m (20,000 fluid particles). Runs ``--t-end`` seconds of
-physical time (default 0.05 s) and extrapolates the wall time to one simulated
-second.
+physical time (default 0.05 s), ``--repeat`` times from the start, and extrapolates
+the median wall time to one simulated second.
 
 Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, in a
 4L tank, at l0 = L / N for each N given; runs to the last experimental time
@@ -11,7 +11,7 @@ Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, 
 (``surge_front``) against ``koshizuka_oka1996_exp_front_pysph.csv`` at the
 experiment's times, with no time shift, and the wall time.
 
-    python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2]
+    python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2] [--repeat 3]
     python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
     python benchmarks/dambreak_2d.py --accuracy 40 --set re_lap=3.1 --set gradient=pmin
 
@@ -49,22 +49,28 @@ def parse_overrides(pairs) -> dict:
 
 def speed(args):
     L, l0 = 1.0, args.l0
-    solver = dam_break(L, l0, args.courant, parse_overrides(args.set))
-    solver.step()                                   # compilation and first lists, not timed
-    t0 = time.perf_counter()
-    infos = []
-    while solver.time < args.t_end:
-        infos.append(solver.step())
-    wall = time.perf_counter() - t0
-    simulated = sum(i["dt"] for i in infos)
-    phases = {p: sum(i["timings"][p] for i in infos) / wall for p in infos[0]["timings"]}
-    parts = solver.particles
-    print(f"particles {parts.n} (fluid {parts.count(0)}), l0 = {l0} m, courant {args.courant}, {len(infos)} steps, "
-          f"median dt {np.median([i['dt'] for i in infos]):.2e} s, median PPE iterations "
-          f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, AMG builds {sum(i['amg_rebuilt'] for i in infos)}")
-    print(f"simulated {simulated:.4f} s in {wall:.1f} s wall: {wall / simulated:.0f} s wall per simulated second")
-    print("share of wall time: " + ", ".join(f"{p} {v:.0%}" for p, v in phases.items()))
-    print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(parts, l0) / L:.3f}")
+    per_second = []
+    for run in range(args.repeat):
+        solver = dam_break(L, l0, args.courant, parse_overrides(args.set))
+        solver.step()                               # compilation and first lists, not timed
+        t0 = time.perf_counter()
+        infos = []
+        while solver.time < args.t_end:
+            infos.append(solver.step())
+        wall = time.perf_counter() - t0
+        simulated = sum(i["dt"] for i in infos)
+        per_second.append(wall / simulated)
+        phases = {p: sum(i["timings"][p] for i in infos) / wall for p in infos[0]["timings"]}
+        parts = solver.particles
+        if run == 0:
+            print(f"particles {parts.n} (fluid {parts.count(0)}), l0 = {l0} m, courant {args.courant}, {len(infos)} "
+                  f"steps, median dt {np.median([i['dt'] for i in infos]):.2e} s, median PPE iterations "
+                  f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, AMG builds "
+                  f"{sum(i['amg_rebuilt'] for i in infos)}")
+            print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(parts, l0) / L:.3f}")
+        print(f"run {run + 1}: simulated {simulated:.4f} s in {wall:.1f} s wall: {wall / simulated:.0f} s wall per "
+              "simulated second; share of wall time: " + ", ".join(f"{p} {v:.0%}" for p, v in phases.items()))
+    print(f"median of {args.repeat}: {np.median(per_second):.0f} s wall per simulated second")
 
 
 def accuracy(args):
@@ -92,6 +98,7 @@ def main():
     ap.add_argument("--t-end", type=float, default=0.05, help="physical time to run, s")
     ap.add_argument("--l0", type=float, default=0.01, help="particle spacing, m")
     ap.add_argument("--courant", type=float, default=MPSParams(l0=1.0).courant, help="Courant number of Eq 20")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs (speed): their median is reported")
     ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
     ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
