@@ -213,6 +213,8 @@ class MPSParams:
             _fail("compressibility_form", self.compressibility_form, f"must be one of {', '.join(COMPRESSIBILITY_FORMS)}")
         if self.wall_friction not in WALL_FRICTIONS:
             _fail("wall_friction", self.wall_friction, f"must be one of {', '.join(WALL_FRICTIONS)}")
+        if self.wall_friction == "log-law" and self.nu == 0:
+            _fail("nu", self.nu, "must be > 0 with wall_friction = 'log-law' (y+ = y u* / nu)")
         if self.surface_pressure not in SURFACE_PRESSURES:
             _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):

@@ -50,6 +50,11 @@ def test_bad_parameters(field, value, match):
         MPSParams(**kwargs)
 
 
+def test_the_law_of_the_wall_needs_a_viscosity():
+    with pytest.raises(ValueError, match="nu = 0.0: must be > 0 with wall_friction = 'log-law'"):
+        MPSParams(l0=0.01, nu=0.0, wall_friction="log-law")
+
+
 def test_bad_solver_inputs():
     parts = tank_with_water(2, 0.02, 0.1, 0.06, 0.1)
     with pytest.raises(ValueError, match="params.dim = 3"):
