@@ -14,7 +14,6 @@ import argparse
 import time
 
 import numpy as np
-import pyamg
 
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
 from mpsfsi.fluid import operator_kernels as ok
@@ -112,9 +111,7 @@ def main():
         elapsed = time.perf_counter() - t0
         levels = ""
         if method == "amg":
-            ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", strength=("symmetric", {"theta": t}),
-                                                   smooth=("jacobi", {"weighting": "local"}))
-            levels = " ".join(str(level.A.shape[0]) for level in ml.levels)
+            levels = " ".join(str(level.A.shape[0]) for level in ppe.amg_hierarchy(A, t).levels)
         print(f"{name:>14} {res.iterations:>10} {elapsed:>9.2f} {res.residual:>9.1e}  {levels}")
 
 

@@ -216,16 +216,32 @@ def amg_strength(n0: float) -> float:
     return STRONG_WEIGHT / n0
 
 
-def _amg(A, theta: float):
+def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
+    """The smoothed-aggregation hierarchy that preconditions the PPE.
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m)
+        Symmetric positive definite (from :func:`assemble`); the hierarchy keeps it.
+    theta : float
+        Strength threshold of the coarsening (:func:`amg_strength`).
+
+    Returns
+    -------
+    pyamg.MultilevelSolver
+        Its ``levels`` hold the matrices of each level.
+    """
     # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
     # estimate, so that runs are reproducible; one forward Gauss-Seidel sweep before the
     # coarse correction and one backward after keep the V-cycle symmetric (as CG needs) at
     # half the sweeps of PyAMG's default symmetric pair on each side
-    smooth = ("jacobi", {"weighting": "local"})
     return pyamg.smoothed_aggregation_solver(
-        A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=smooth,
-        presmoother=("gauss_seidel", {"sweep": "forward"}),
-        postsmoother=("gauss_seidel", {"sweep": "backward"})).aspreconditioner(cycle="V")
+        A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=("jacobi", {"weighting": "local"}),
+        presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}))
+
+
+def _amg(A, theta: float):
+    return amg_hierarchy(A, theta).aspreconditioner(cycle="V")
 
 
 class PPESolver:
