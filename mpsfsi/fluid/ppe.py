@@ -22,8 +22,8 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..amg import v_cycle
 from . import ppe_kernels as pk
-
 from .params import PPE_SOLVERS as SOLVERS
 
 
@@ -241,7 +241,7 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
 
 
 def _amg(A, theta: float):
-    return amg_hierarchy(A, theta).aspreconditioner(cycle="V")
+    return v_cycle(amg_hierarchy(A, theta))
 
 
 class PPESolver:

@@ -35,10 +35,12 @@ the caller's original order.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from . import operator_kernels as ok
 from . import ppe
@@ -47,6 +49,23 @@ from .operators import lattice_constants
 from .params import MPSParams, _fail
 from .particles import FLUID, KIND_NAMES, MOVING, MOVING_KINDS, PPE_KINDS, WALL, Particles
 
+
+def _one_blas_thread(method):
+    """Run ``method`` with one BLAS thread.
+
+    The parallel Numba kernels own the cores. OpenBLAS threads spin for a while after
+    each call (the Krylov solve's dot products), and a kernel launched meanwhile
+    shares the cores with them. On 2 cores the 2D dam break at l0 = 0.01 m took
+    502 s of wall time per simulated second with two BLAS threads and 329 s with one
+    (``python benchmarks/dambreak_2d.py --t-end 0.02 --repeat 1``, with
+    ``OPENBLAS_NUM_THREADS=1`` for the second figure).
+    """
+    @functools.wraps(method)
+    def limited(self, *args, **kwargs):
+        with self._blas.limit(limits=1, user_api="blas"):
+            return method(self, *args, **kwargs)
+
+    return limited
 
 
 class MPSSolver:
@@ -135,6 +154,7 @@ class MPSSolver:
         self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
                                   ppe.amg_strength(self.lap.n0))
         self._index_kinds()
+        self._blas = ThreadpoolController()
 
     # --- state in the caller's order -------------------------------------------
 
@@ -273,6 +293,7 @@ class MPSSolver:
             self._check(self.n_steps + 1)      # names the particle in the caller's numbering
             raise
 
+    @_one_blas_thread
     def step(self, dt: float | None = None) -> dict:
         """Advance by one time step.
 

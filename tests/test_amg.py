@@ -1,0 +1,46 @@
+"""The V-cycle preconditioner (mpsfsi.amg): PyAMG's cycle without its residual checks."""
+import numpy as np
+import pyamg
+import pytest
+import scipy.sparse.linalg as spla
+
+from mpsfsi.amg import v_cycle
+
+
+def hierarchies():
+    """A scalar Poisson problem (1 x 1 blocks, kept as CSR) and 2D elasticity with its rigid-body
+    modes (2 x 2 blocks, kept as BSR), each with the smoothers and coarse solver of its use."""
+    A = pyamg.gallery.poisson((40, 40, 40), format="csr")
+    yield "poisson", A, pyamg.smoothed_aggregation_solver(
+        A, symmetry="symmetric", presmoother=("gauss_seidel", {"sweep": "forward"}),
+        postsmoother=("gauss_seidel", {"sweep": "backward"}))
+    E, B = pyamg.gallery.linear_elasticity((60, 60))
+    yield "elasticity", E.tocsr(), pyamg.smoothed_aggregation_solver(
+        E.tocsr(), B=B, symmetry="symmetric", coarse_solver="splu", max_coarse=500)
+
+
+@pytest.mark.parametrize("name, A, ml", list(hierarchies()), ids=["poisson", "elasticity"])
+def test_the_cycle_is_pyamgs_and_symmetric(name, A, ml):
+    rng = np.random.default_rng(1)
+    r, s = rng.standard_normal((2, A.shape[0]))
+    M = v_cycle(ml)
+    z = M.matvec(r)
+    reference = ml.aspreconditioner(cycle="V").matvec(r)
+    assert np.linalg.norm(z - reference) <= 1e-12 * np.linalg.norm(reference)
+    # symmetric (s . M r = r . M s) and positive (r . M r > 0): a valid CG preconditioner
+    assert abs(s @ z - r @ M.matvec(s)) <= 1e-12 * np.linalg.norm(s) * np.linalg.norm(z)
+    assert r @ z > 0
+
+
+@pytest.mark.parametrize("name, A, ml", list(hierarchies()), ids=["poisson", "elasticity"])
+def test_cg_takes_the_same_iterations_as_with_pyamgs_preconditioner(name, A, ml):
+    b = np.random.default_rng(2).standard_normal(A.shape[0])
+    counts, solutions = [], []
+    for M in (v_cycle(ml), ml.aspreconditioner(cycle="V")):
+        calls = []
+        x, info = spla.cg(A, b, rtol=1e-10, atol=0.0, M=M, callback=calls.append)
+        assert info == 0
+        counts.append(len(calls))
+        solutions.append(x)
+    assert counts[0] == counts[1]
+    assert np.linalg.norm(A @ solutions[0] - b) <= 1e-10 * np.linalg.norm(b)
