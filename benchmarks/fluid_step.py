@@ -7,7 +7,7 @@ then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
 r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
 memory bandwidth of the PPE matrix against a NumPy copy measured in the same run, and
 AMG-CG (with the coarsening's strength threshold and with 0) vs Jacobi-CG on one PPE,
-and one V-cycle through PyAMG's ``aspreconditioner`` against ``mpsfsi.amg.v_cycle``.
+and one V-cycle through PyAMG's ``aspreconditioner`` against ``mpsfsi.amg.VCycle``.
 BLAS runs one thread, as in the solver's step.
 
     python benchmarks/fluid_step.py [--large] [--steps 5]
@@ -18,7 +18,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from mpsfsi.amg import v_cycle
+from mpsfsi.amg import VCycle
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
 from mpsfsi.fluid import operator_kernels as ok
 from mpsfsi.fluid.neighbours import NeighbourList
@@ -118,7 +118,7 @@ def main():
             levels = " ".join(str(level.A.shape[0]) for level in ppe.amg_hierarchy(A, t).levels)
         print(f"{name:>14} {res.iterations:>10} {elapsed:>9.2f} {res.residual:>9.1e}  {levels}")
     ml = ppe.amg_hierarchy(A, theta)
-    for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")), ("mpsfsi.amg.v_cycle", v_cycle(ml))):
+    for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")), ("mpsfsi.amg.VCycle", VCycle(ml).operator())):
         print(f"one V-cycle, {name}: {median_of(lambda: M.matvec(b), 10) * 1e3:.1f} ms")
 
 

@@ -4,7 +4,7 @@ import pyamg
 import pytest
 import scipy.sparse.linalg as spla
 
-from mpsfsi.amg import v_cycle
+from mpsfsi.amg import VCycle
 
 
 def hierarchies():
@@ -23,7 +23,7 @@ def hierarchies():
 def test_the_cycle_is_pyamgs_and_symmetric(name, A, ml):
     rng = np.random.default_rng(1)
     r, s = rng.standard_normal((2, A.shape[0]))
-    M = v_cycle(ml)
+    M = VCycle(ml).operator()
     z = M.matvec(r)
     reference = ml.aspreconditioner(cycle="V").matvec(r)
     assert np.linalg.norm(z - reference) <= 1e-12 * np.linalg.norm(reference)
@@ -36,7 +36,7 @@ def test_the_cycle_is_pyamgs_and_symmetric(name, A, ml):
 def test_cg_takes_the_same_iterations_as_with_pyamgs_preconditioner(name, A, ml):
     b = np.random.default_rng(2).standard_normal(A.shape[0])
     counts, solutions = [], []
-    for M in (v_cycle(ml), ml.aspreconditioner(cycle="V")):
+    for M in (VCycle(ml).operator(), ml.aspreconditioner(cycle="V")):
         calls = []
         x, info = spla.cg(A, b, rtol=1e-10, atol=0.0, M=M, callback=calls.append)
         assert info == 0

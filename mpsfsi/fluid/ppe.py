@@ -22,7 +22,7 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..amg import v_cycle
+from ..amg import VCycle
 from . import ppe_kernels as pk
 from .params import PPE_SOLVERS as SOLVERS
 
@@ -240,8 +240,8 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
         presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}))
 
 
-def _amg(A, theta: float):
-    return v_cycle(amg_hierarchy(A, theta))
+def _amg(A, theta: float) -> VCycle:
+    return VCycle(amg_hierarchy(A, theta))
 
 
 class PPESolver:
@@ -264,8 +264,9 @@ class PPESolver:
     The hierarchy is rebuilt when ``amg_reuse`` solves used it, when a solve took
     more than ``GROWTH`` times the iterations of the first solve with it (plus 2),
     or when the rows are no longer the same set of particle ids. Between rebuilds
-    the rows may be permuted (the solver re-sorts its particles): the old hierarchy
-    is applied through the permutation. A hierarchy of a nearby matrix is still a
+    the V-cycle smooths on the current matrix and takes the coarse levels of the old
+    one, through the permutation of the rows (the solver re-sorts its particles;
+    :meth:`mpsfsi.amg.VCycle.operator`). A hierarchy of a nearby matrix is still a
     symmetric positive definite preconditioner, so CG stays correct; only its
     iteration count grows.
     """
@@ -295,7 +296,8 @@ class PPESolver:
                 perm = self._slot[ids]
                 if perm.min(initial=0) < 0:
                     perm = None
-        if perm is None:
+        rebuilt = perm is None
+        if rebuilt:
             self.matrix = A.copy()          # the hierarchy keeps its matrix; A's storage may be reused
             self._M = _amg(self.matrix, self.theta)
             self._size = len(ids)
@@ -303,17 +305,9 @@ class PPESolver:
             self._slot[ids] = np.arange(len(ids))
             self._uses = 0
             self.builds += 1
-            return self._M, True
-        if np.array_equal(perm, np.arange(len(perm))):
-            return self._M, False
-        M = self._M
-        buf = np.empty(len(perm))
-
-        def apply(r):
-            buf[perm] = np.ravel(r)
-            return M.matvec(buf)[perm]
-
-        return spla.LinearOperator(A.shape, matvec=apply, dtype=np.float64), False
+        elif np.array_equal(perm, np.arange(len(perm))):
+            perm = None
+        return self._M.operator(A, perm), rebuilt
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None,
               ids: np.ndarray | None = None) -> PPEResult:

@@ -16,7 +16,7 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from mpsfsi.amg import v_cycle
+from mpsfsi.amg import VCycle
 from mpsfsi.errors import DivergenceError
 
 # Choice of 'auto' (benchmarks/structure_step.py, HexS2 plate, dt = 2e-5 s): a reused
@@ -119,7 +119,7 @@ class AMGSolver:
         self.A = sp.csr_matrix(A)
         self.ml = pyamg.smoothed_aggregation_solver(self.A, B=near_null, symmetry="symmetric",
                                                     coarse_solver="splu", max_coarse=500)
-        self.M = v_cycle(self.ml)
+        self.M = VCycle(self.ml).operator()
         self.tol, self.maxiter = tol, maxiter
         self.iterations = 0
 
