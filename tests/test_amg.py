@@ -2,6 +2,7 @@
 import numpy as np
 import pyamg
 import pytest
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpsfsi.amg import VCycle
@@ -44,3 +45,33 @@ def test_cg_takes_the_same_iterations_as_with_pyamgs_preconditioner(name, A, ml)
         solutions.append(x)
     assert counts[0] == counts[1]
     assert np.linalg.norm(A @ solutions[0] - b) <= 1e-10 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("size", [(30, 30), (3, 3)], ids=["levels", "coarse only"])
+def test_a_permuted_and_changed_matrix_is_smoothed_on_its_own_rows(size):
+    """Row k of the new matrix is the hierarchy's row rows[k] (the solver re-sorted its
+    particles). With an order-free smoother (Jacobi) and the hierarchy's own matrix so
+    permuted, the cycle is the permuted cycle; with Gauss-Seidel (whose sweeps follow
+    the new rows) and a changed matrix, it stays symmetric and positive."""
+    A = pyamg.gallery.poisson(size, format="csr")
+    rng = np.random.default_rng(3)
+    rows = rng.permutation(A.shape[0])
+    r, s = rng.standard_normal((2, A.shape[0]))
+    jacobi = ("jacobi", {"omega": 0.6, "withrho": False})
+    cycle = VCycle(pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", presmoother=jacobi,
+                                                     postsmoother=jacobi))
+    original = np.empty_like(r)
+    original[rows] = r
+    z = cycle.operator(A[rows][:, rows].tocsr(), rows).matvec(r)
+    reference = cycle.operator().matvec(original)[rows]
+    assert np.linalg.norm(z - reference) <= 1e-12 * np.linalg.norm(reference)
+
+    cycle = VCycle(pyamg.smoothed_aggregation_solver(A, symmetry="symmetric",
+                                                     presmoother=("gauss_seidel", {"sweep": "forward"}),
+                                                     postsmoother=("gauss_seidel", {"sweep": "backward"})))
+    changed = (A + 0.3 * sp.diags(rng.uniform(0, 1, A.shape[0])) @ abs(A)).tocsr()
+    changed = ((changed + changed.T) / 2).tocsr()[rows][:, rows].tocsr()
+    M = cycle.operator(changed, rows)
+    z = M.matvec(r)
+    assert abs(s @ z - r @ M.matvec(s)) <= 1e-12 * np.linalg.norm(s) * np.linalg.norm(z)
+    assert r @ z > 0

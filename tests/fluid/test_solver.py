@@ -317,6 +317,31 @@ def test_resorting_keeps_the_callers_order():
     assert np.abs(state.x - parts.x).max() < l0                                 # each particle still near its origin
 
 
+def test_the_step_runs_blas_on_one_thread(monkeypatch):
+    """OpenBLAS threads that spin after the Krylov solve's dot products would share the
+    cores with the Numba kernels: the step limits BLAS to one thread and gives the
+    caller's setting back."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+    seen, stable_dt = [], MPSSolver.stable_dt
+
+    def recording(self):                    # called inside the step
+        seen.append(blas_threads())
+        return stable_dt(self)
+
+    monkeypatch.setattr(MPSSolver, "stable_dt", recording)
+    l0 = 0.02
+    solver = MPSSolver(tank_with_water(2, l0, 0.1, 0.06, 0.1), MPSParams(l0=l0, dim=2))
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        solver.step()
+        assert seen == [[1] * len(before)]
+        assert blas_threads() == before
+
+
 def test_moving_boundary_particles():
     l0 = 0.02
     parts = tank_with_water(2, l0, 0.2, 0.1, 0.2)
