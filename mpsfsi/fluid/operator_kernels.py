@@ -95,7 +95,6 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
     out : ndarray, shape (n, m), out
         Units of phi / m2.
     """
-    dim = x.shape[1]
     m = phi.shape[1]
     for k in prange(len(rows)):
         i = rows[k]
@@ -105,10 +104,10 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
             j = nbr[i, s]
             if not source[j]:
                 continue
-            r = 0.0
-            for d in range(dim):
-                r += (x[j, d] - x[i, d]) ** 2
-            w = coef * weight(np.sqrt(r), re)
+            r2 = dist2(x, i, j)
+            if r2 >= re * re:
+                continue
+            w = coef * weight(np.sqrt(r2), re)
             for c in range(m):
                 out[i, c] += (phi[j, c] - phi[i, c]) * w
 

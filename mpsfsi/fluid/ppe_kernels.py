@@ -25,6 +25,7 @@ ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 import numpy as np
 
 from ._jit import njit, prange
+from .neighbour_kernels import dist2
 from .operator_kernels import weight
 
 NOT_FINITE = 1
@@ -49,20 +50,15 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
         Laplacian radius.
     counts : ndarray, shape (m,), int64, out
     """
-    dim = x.shape[1]
+    re2 = re * re
     for k in prange(len(rows)):
         i = rows[k]
         c = 1
         if not surface[i]:
             for s in range(cnt[i]):
                 j = nbr[i, s]
-                if row_of[j] < 0 or surface[j]:
-                    continue
-                r2 = 0.0
-                for d in range(dim):
-                    r2 += (x[j, d] - x[i, d]) ** 2
-                if weight(np.sqrt(r2), re) > 0.0:   # the same test as in fill_matrix
-                    c += 1
+                if row_of[j] >= 0 and not surface[j]:
+                    c += dist2(x, i, j) < re2           # fill_matrix's test
         counts[k] = c
 
 
@@ -91,7 +87,7 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
     status : int
         0, or NOT_FINITE if an entry is not finite.
     """
-    dim = x.shape[1]
+    re2 = re * re
     bad = 0
     for k in prange(len(rows)):
         i = rows[k]
@@ -103,12 +99,9 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
                 j = nbr[i, s]
                 if row_of[j] < 0:
                     continue
-                r2 = 0.0
-                for d in range(dim):
-                    r2 += (x[j, d] - x[i, d]) ** 2
-                w = weight(np.sqrt(r2), re)
-                if w > 0.0:
-                    w *= coef
+                r2 = dist2(x, i, j)
+                if r2 < re2:                    # count_entries' test (W may round to 0 at r = re)
+                    w = coef * weight(np.sqrt(r2), re)
                     diag += w
                     if not surface[j]:
                         indices[pos] = row_of[j]
