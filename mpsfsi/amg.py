@@ -53,18 +53,20 @@ class VCycle:
             definite; default the hierarchy's own (then the operator equals
             ``ml.aspreconditioner(cycle='V')`` up to round-off).
         rows : ndarray, shape (m,), int, optional
-            Row ``k`` of A is row ``rows[k]`` of the hierarchy's finest level (a
-            permutation); default the identity.
+            With ``A``: row ``k`` of A is row ``rows[k]`` of the hierarchy's finest
+            level (a permutation); default the identity.
 
         Returns
         -------
         scipy.sparse.linalg.LinearOperator
             Symmetric positive definite for any such A: a valid CG preconditioner.
         """
+        if rows is not None and A is None:
+            raise ValueError("rows: a permutation of the rows needs the matrix A they index")
         levels = list(self.levels)
         coarsest = self.ml.levels[-1].A
         solve_coarse = self.ml.coarse_solver
-        if not levels:                      # a single level: the coarse solve of its own matrix
+        if not levels:                      # a single level: the coarse solve of its own matrix, not A's
             def direct(b):
                 b = np.ravel(b)
                 if rows is None:
@@ -75,10 +77,11 @@ class VCycle:
 
             return spla.LinearOperator(coarsest.shape, matvec=direct, dtype=coarsest.dtype)
         if A is not None:
-            _, P, _, pre, post = levels[0]
+            _, P, R, pre, post = levels[0]
             if rows is not None:
                 P = P[rows]
-            levels[0] = (A, P, P.T.tocsr() if rows is not None else levels[0][2], pre, post)
+                R = P.T.tocsr()
+            levels[0] = (A, P, R, pre, post)
 
         def cycle(depth: int, b: np.ndarray) -> np.ndarray:
             if depth == len(levels):

@@ -75,3 +75,10 @@ def test_a_permuted_and_changed_matrix_is_smoothed_on_its_own_rows(size):
     z = M.matvec(r)
     assert abs(s @ z - r @ M.matvec(s)) <= 1e-12 * np.linalg.norm(s) * np.linalg.norm(z)
     assert r @ z > 0
+
+
+def test_a_permutation_without_its_matrix_is_refused():
+    A = pyamg.gallery.poisson((20, 20), format="csr")
+    cycle = VCycle(pyamg.smoothed_aggregation_solver(A))
+    with pytest.raises(ValueError, match="rows: a permutation of the rows needs the matrix A"):
+        cycle.operator(rows=np.arange(A.shape[0]))
