@@ -386,22 +386,16 @@ def collision(x, v, nbr, cnt, rows, fluid, distance, wall_distance, restitution,
             out[i, d] = 0.0
         for s in range(cnt[i]):
             j = nbr[i, s]
-            r2 = 0.0
+            r2 = dist2(x, i, j)
+            contact = distance if fluid[j] else wall_distance
+            if r2 >= contact * contact:     # most of the list: no velocity read
+                continue
             vn = 0.0
             for d in range(dim):
-                t = x[j, d] - x[i, d]
-                r2 += t * t
-                vn += (v[i, d] - v[j, d]) * t
+                vn += (v[i, d] - v[j, d]) * (x[j, d] - x[i, d])
             if vn <= 0.0:
                 continue
-            if fluid[j]:
-                if r2 >= distance * distance:
-                    continue
-                f = 0.5 * (1.0 + restitution) * vn / r2
-            else:
-                if r2 >= wall_distance * wall_distance:
-                    continue
-                f = (1.0 + restitution) * vn / r2
+            f = (0.5 if fluid[j] else 1.0) * (1.0 + restitution) * vn / r2
             for d in range(dim):
                 out[i, d] -= f * (x[j, d] - x[i, d])
 
