@@ -55,10 +55,10 @@ def _one_blas_thread(method):
 
     The parallel Numba kernels own the cores. OpenBLAS threads spin for a while after
     each call (the Krylov solve's dot products), and a kernel launched meanwhile
-    shares the cores with them. On 2 cores the 2D dam break at l0 = 0.01 m took
-    502 s of wall time per simulated second with two BLAS threads and 329 s with one
-    (``python benchmarks/dambreak_2d.py --t-end 0.02 --repeat 1``, with
-    ``OPENBLAS_NUM_THREADS=1`` for the second figure).
+    shares the cores with them. On 2 cores, before this limit (commit ed7ab1a), the 2D
+    dam break at l0 = 0.01 m took 502 s of wall time per simulated second with two
+    BLAS threads and 329 s with one (``python benchmarks/dambreak_2d.py --t-end 0.02
+    --repeat 1``, with ``OPENBLAS_NUM_THREADS=1`` for the second figure).
     """
     @functools.wraps(method)
     def limited(self, *args, **kwargs):
