@@ -186,3 +186,20 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
             overflow += 1
     return overflow
 
+
+
+@njit
+def largest_displacement2(x, x_ref):
+    """max_i |x_i - x_ref,i|^2 (m2), 0 for no particles, inf where a position is NaN:
+    how far the fastest particle moved since the lists were built (one pass, no
+    temporaries)."""
+    largest = 0.0
+    for i in range(x.shape[0]):
+        d2 = 0.0
+        for d in range(x.shape[1]):
+            t = x[i, d] - x_ref[i, d]
+            d2 += t * t
+        if np.isnan(d2):
+            return np.inf
+        largest = max(largest, d2)
+    return largest

@@ -114,8 +114,7 @@ class NeighbourList:
         """
         if self._x_ref is None or self._x_ref.shape != x.shape:
             return False
-        moved = np.sqrt(np.max(np.sum((x - self._x_ref) ** 2, axis=1), initial=0.0))
-        return 2 * moved <= self.skin
+        return 2 * np.sqrt(nk.largest_displacement2(x, self._x_ref)) <= self.skin
 
     def update(self, x: np.ndarray) -> bool:
         """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt.

@@ -586,10 +586,14 @@ class MPSSolver:
 
     def _check(self, step: int) -> None:
         """Raise on a NaN or a particle outside the domain, naming the particle and the step."""
+        lo, hi = self.domain
+        if (np.isfinite(self._x).all() and np.isfinite(self._v).all() and np.isfinite(self._p).all()
+                and np.all(self._x.min(axis=0, initial=np.inf) >= lo)
+                and np.all(self._x.max(axis=0, initial=-np.inf) <= hi)):
+            return                          # the common case, without per-particle masks
         advice = (f"reduce the Courant number (params.courant = {self.params.courant}) or pass a "
                   "smaller dt to step()")
         finite = np.isfinite(self._x).all(axis=1) & np.isfinite(self._v).all(axis=1) & np.isfinite(self._p)
-        lo, hi = self.domain
         inside = np.all((self._x >= lo) & (self._x <= hi), axis=1)
         for good, what in ((finite, "has a NaN or infinite position, velocity or pressure"),
                            (inside, f"left the domain [{lo.tolist()}, {hi.tolist()}] (pass a larger domain "

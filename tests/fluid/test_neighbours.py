@@ -79,3 +79,14 @@ def test_non_finite_position_raises():
     nl = NeighbourList(np.zeros(2), np.ones(2), 0.1)
     with pytest.raises(ValueError, match="particle 1 has a non-finite position"):
         nl.build(np.array([[0.5, 0.5], [np.nan, 0.2]]))
+
+
+def test_a_nan_position_invalidates_the_lists():
+    x = np.array([[0.5, 0.5], [0.4, 0.2]])
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.1, skin=0.1)
+    nl.build(x)
+    moved = x.copy()
+    moved[1, 0] = np.nan
+    assert nl.is_valid(x + [0.049, 0.0]) and not nl.is_valid(moved)
+    with pytest.raises(ValueError, match="particle 1 has a non-finite position"):
+        nl.update(moved)
