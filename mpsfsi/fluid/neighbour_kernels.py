@@ -194,12 +194,10 @@ def largest_displacement2(x, x_ref):
     how far the fastest particle moved since the lists were built (one pass, no
     temporaries)."""
     largest = 0.0
-    for i in range(x.shape[0]):
+    for i in prange(x.shape[0]):
         d2 = 0.0
         for d in range(x.shape[1]):
             t = x[i, d] - x_ref[i, d]
             d2 += t * t
-        if np.isnan(d2):
-            return np.inf
-        largest = max(largest, d2)
+        largest = max(largest, np.inf if np.isnan(d2) else d2)     # a max reduction
     return largest
