@@ -187,7 +187,6 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
     return overflow
 
 
-
 @njit
 def largest_displacement2(x, x_ref):
     """max_i |x_i - x_ref,i|^2 (m2), 0 for no particles, inf where a position is NaN:
