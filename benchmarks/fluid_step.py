@@ -5,10 +5,11 @@ L / l0 chosen for about 2e4 and 1e5 fluid particles (5e5 with --large). For each
 median time per phase over several steps, particle-steps per second, PPE iterations;
 then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
 r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
-memory bandwidth of the PPE matrix against a NumPy copy measured in the same run, and
-AMG-CG (with the coarsening's strength threshold and with 0) vs Jacobi-CG on one PPE,
-and one V-cycle through PyAMG's ``aspreconditioner`` against ``mpsfsi.amg.VCycle``.
-BLAS runs one thread, as in the solver's step.
+memory bandwidth of the PPE matrix (the solver's parallel product, ``mpsfsi.sparse``,
+and SciPy's) against a NumPy copy measured in the same run, AMG-CG (with the
+coarsening's strength threshold and with 0) vs Jacobi-CG on one PPE, and one V-cycle
+through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps and
+with the solver's row-block sweeps. BLAS runs one thread, as in the solver's step.
 
     python benchmarks/fluid_step.py [--large] [--steps 5]
 """
@@ -18,6 +19,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from mpsfsi import csr_kernels, sparse
 from mpsfsi.amg import VCycle
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe
 from mpsfsi.fluid import operator_kernels as ok
@@ -50,9 +52,9 @@ def copy_bandwidth(nbytes=400_000_000):
     return 2 * a.nbytes / median_of(lambda: np.copyto(b, a), 5)       # read + write
 
 
-def spmv_bandwidth(A):
+def spmv_bandwidth(A, product):
     x = np.ones(A.shape[1])
-    t = median_of(lambda: A @ x, 10)
+    t = median_of(lambda: product(A, x), 10)
     nbytes = A.data.nbytes + A.indices.nbytes + A.indptr.nbytes + 2 * x.nbytes
     return nbytes / t, t
 
@@ -102,11 +104,12 @@ def main():
     print(f"\nnumber density at r_e = {last.params.re_lap} l0 ({last.particles.n} particles, {pairs / last.particles.n:.0f} "
           f"neighbours each): {t_density * 1e3:.1f} ms, {t_density / pairs * 1e9:.2f} ns per interaction")
     A, b = last.ppe_system
-    bw, t_spmv = spmv_bandwidth(A)
     copy = copy_bandwidth()
-    print(f"\nPPE matrix {A.shape[0]} rows, {A.nnz} nonzeros ({A.nnz / A.shape[0]:.0f} per row)")
-    print(f"SpMV {t_spmv * 1e3:.1f} ms: {bw / 1e9:.1f} GB/s; NumPy copy {copy / 1e9:.1f} GB/s "
-          f"(SpMV at {bw / copy:.0%} of copy)")
+    print(f"\nPPE matrix {A.shape[0]} rows, {A.nnz} nonzeros ({A.nnz / A.shape[0]:.0f} per row); "
+          f"NumPy copy {copy / 1e9:.1f} GB/s")
+    for name, product in (("mpsfsi.sparse", sparse.matvec), ("SciPy", lambda A, x: A @ x)):
+        bw, t_spmv = spmv_bandwidth(A, product)
+        print(f"SpMV, {name}: {t_spmv * 1e3:.1f} ms, {bw / 1e9:.1f} GB/s ({bw / copy:.0%} of copy)")
     print(f"\n{'solver':>14} {'iterations':>10} {'time (s)':>9} {'residual':>9}  AMG levels (rows)")
     theta = ppe.amg_strength(last.lap.n0)
     for name, method, t in (("amg", "amg", theta), ("amg theta = 0", "amg", 0.0), ("jacobi", "jacobi", theta)):
@@ -118,7 +121,10 @@ def main():
             levels = " ".join(str(level.A.shape[0]) for level in ppe.amg_hierarchy(A, t).levels)
         print(f"{name:>14} {res.iterations:>10} {elapsed:>9.2f} {res.residual:>9.1e}  {levels}")
     ml = ppe.amg_hierarchy(A, theta)
-    for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")), ("mpsfsi.amg.VCycle", VCycle(ml).operator())):
+    blocks = csr_kernels.threads()
+    for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")),
+                    ("mpsfsi.amg.VCycle, PyAMG's sweeps", VCycle(ml).operator()),
+                    (f"mpsfsi.amg.VCycle, {blocks} row blocks", VCycle(ml, blocks=blocks).operator())):
         print(f"one V-cycle, {name}: {median_of(lambda: M.matvec(b), 10) * 1e3:.1f} ms")
 
 

@@ -13,6 +13,10 @@ through ``aspreconditioner`` and 130 ms here (``python benchmarks/fluid_step.py`
 A hierarchy built for one matrix can precondition a nearby one (the next time
 steps' PPEs): :meth:`VCycle.operator` then smooths on the new finest matrix and keeps
 the coarse levels. CG streams one finest matrix instead of two.
+
+The products with CSR levels run in parallel (``mpsfsi.sparse``). Given ``blocks``,
+the CSR levels are also smoothed in parallel: Gauss-Seidel within row blocks, Jacobi
+between them (``sparse.gauss_seidel``), instead of PyAMG's one-thread sweeps.
 """
 from __future__ import annotations
 
@@ -21,10 +25,36 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import sparse
+
 
 def _scalar_csr(M):
     """M as CSR where it is a BSR matrix of 1 x 1 blocks; else M."""
     return M.tocsr() if sp.issparse(M) and M.format == "bsr" and M.blocksize == (1, 1) else M
+
+
+class _Level:
+    """One level of the cycle: its matrix A, prolongation P, restriction R and smoothing.
+
+    ``blocks`` (CSR A only): forward block Gauss-Seidel before the coarse correction and
+    backward after; otherwise PyAMG's ``pre`` and ``post`` smoothers.
+    """
+
+    def __init__(self, A, P, R, pre, post, blocks: int | None):
+        self.A, self.P, self.R = A, P, R
+        self.blocks = blocks if sparse.is_csr(A) else None
+        if self.blocks is None:
+            self.pre, self.post = pre, post
+        else:
+            self.inv_diag = sparse.inverse_diagonal(A)
+            self.scratch = np.empty(A.shape[0])
+
+    def smooth(self, x: np.ndarray, b: np.ndarray, backward: bool) -> None:
+        """One sweep on A x = b, in place of x: the pre-smoother, or the post-smoother if ``backward``."""
+        if self.blocks is None:
+            (self.post if backward else self.pre)(self.A, x, b)
+        else:
+            sparse.gauss_seidel(self.A, self.inv_diag, x, b, self.blocks, backward, self.scratch)
 
 
 class VCycle:
@@ -33,15 +63,24 @@ class VCycle:
     Parameters
     ----------
     ml : pyamg.MultilevelSolver
-        Its levels' pre- and post-smoothers, restrictions R, prolongations P and
-        coarse solver define the cycle; symmetric smoothers (a forward sweep before,
-        the backward sweep after) and R = P^T make M symmetric, as CG needs.
+        Its levels' restrictions R, prolongations P and coarse solver define the cycle,
+        with its pre- and post-smoothers where ``blocks`` is not given; symmetric
+        smoothers (a forward sweep before, the backward sweep after) and R = P^T make
+        M symmetric, as CG needs.
+    blocks : int, optional
+        Smooth the scalar (CSR) levels by one forward sweep of Gauss-Seidel in this many
+        row blocks before the coarse correction and one backward sweep after
+        (``csr_kernels.gauss_seidel``, the blocks in parallel; symmetric). With 1 block
+        it is PyAMG's ``gauss_seidel`` forward and backward pair. Block levels (BSR)
+        keep the hierarchy's smoothers.
     """
 
-    def __init__(self, ml: pyamg.MultilevelSolver):
-        self.ml = ml
-        self.levels = [(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother, lv.postsmoother)
-                       for lv in ml.levels[:-1]]
+    def __init__(self, ml: pyamg.MultilevelSolver, blocks: int | None = None):
+        if blocks is not None and not (isinstance(blocks, (int, np.integer)) and blocks >= 1):
+            raise ValueError(f"blocks = {blocks!r}: must be an integer >= 1 (row blocks of a Gauss-Seidel sweep)")
+        self.ml, self.blocks = ml, blocks
+        self.levels = [_Level(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother,
+                              lv.postsmoother, blocks) for lv in ml.levels[:-1]]
 
     def operator(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> spla.LinearOperator:
         """The cycle as a LinearOperator.
@@ -50,8 +89,8 @@ class VCycle:
         ----------
         A : csr_matrix, shape (m, m), optional
             Finest matrix to smooth on and take residuals with, symmetric positive
-            definite; default the hierarchy's own (then the operator equals
-            ``ml.aspreconditioner(cycle='V')`` up to round-off).
+            definite; default the hierarchy's own (then, without ``blocks``, the
+            operator equals ``ml.aspreconditioner(cycle='V')`` up to round-off).
         rows : ndarray, shape (m,), int, optional
             With ``A``: row ``k`` of A is row ``rows[k]`` of the hierarchy's finest
             level (a permutation); default the identity.
@@ -77,23 +116,24 @@ class VCycle:
 
             return spla.LinearOperator(coarsest.shape, matvec=direct, dtype=coarsest.dtype)
         if A is not None:
-            _, P, R, pre, post = levels[0]
+            finest = self.ml.levels[0]
+            P, R = levels[0].P, levels[0].R
             if rows is not None:
                 P = P[rows]
                 R = P.T.tocsr()
-            levels[0] = (A, P, R, pre, post)
+            levels[0] = _Level(A, P, R, finest.presmoother, finest.postsmoother, self.blocks)
 
         def cycle(depth: int, b: np.ndarray) -> np.ndarray:
             if depth == len(levels):
                 return solve_coarse(coarsest, b)
-            A, P, R, pre, post = levels[depth]
+            level = levels[depth]
             x = np.zeros_like(b)
-            pre(A, x, b)
-            x += P @ cycle(depth + 1, R @ (b - A @ x))
-            post(A, x, b)
+            level.smooth(x, b, backward=False)
+            sparse.matvec_add(level.P, cycle(depth + 1, sparse.matvec(level.R, sparse.residual(level.A, x, b))), x)
+            level.smooth(x, b, backward=True)
             return x
 
         def apply(b):
             return cycle(0, np.ravel(b))
 
-        return spla.LinearOperator(levels[0][0].shape, matvec=apply, dtype=levels[0][0].dtype)
+        return spla.LinearOperator(levels[0].A.shape, matvec=apply, dtype=levels[0].A.dtype)

@@ -82,3 +82,32 @@ def test_a_permutation_without_its_matrix_is_refused():
     cycle = VCycle(pyamg.smoothed_aggregation_solver(A))
     with pytest.raises(ValueError, match="rows: a permutation of the rows needs the matrix A"):
         cycle.operator(rows=np.arange(A.shape[0]))
+
+
+def test_block_sweeps_keep_the_cycle_symmetric_and_one_block_is_pyamgs():
+    """Gauss-Seidel in row blocks (forward before, backward after): with 1 block the
+    hierarchy's own forward/backward pair; with several, still a symmetric positive
+    preconditioner on which CG converges about as fast."""
+    name, A, ml = next(hierarchies())
+    rng = np.random.default_rng(5)
+    r, s = rng.standard_normal((2, A.shape[0]))
+    reference = VCycle(ml).operator().matvec(r)
+    assert np.linalg.norm(VCycle(ml, blocks=1).operator().matvec(r) - reference) <= 1e-12 * np.linalg.norm(reference)
+    M = VCycle(ml, blocks=4).operator()
+    z = M.matvec(r)
+    assert abs(s @ z - r @ M.matvec(s)) <= 1e-12 * np.linalg.norm(s) * np.linalg.norm(z)
+    assert r @ z > 0
+    counts = []
+    for M in (VCycle(ml).operator(), M):
+        calls = []
+        x, info = spla.cg(A, r, rtol=1e-10, atol=0.0, M=M, callback=calls.append)
+        assert info == 0 and np.linalg.norm(A @ x - r) <= 1e-10 * np.linalg.norm(r)
+        counts.append(len(calls))
+    assert counts[1] <= counts[0] + 2
+
+
+@pytest.mark.parametrize("blocks", [0, 2.5])
+def test_a_bad_block_count_is_refused(blocks):
+    A = pyamg.gallery.poisson((10, 10), format="csr")
+    with pytest.raises(ValueError, match="blocks = "):
+        VCycle(pyamg.smoothed_aggregation_solver(A), blocks=blocks)

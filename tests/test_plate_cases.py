@@ -1,7 +1,4 @@
 """The structure-only plate benchmarks against plate theory."""
-import numpy as np
-import pytest
-
 from mpsfsi import run_case
 
 

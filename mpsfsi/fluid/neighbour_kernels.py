@@ -10,7 +10,7 @@ Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in
 import numba
 import numpy as np
 
-from ._jit import njit, njit_inline, prange
+from .._jit import njit, njit_inline, prange
 
 BAD_POSITION = 1
 """Status of :func:`bin_particles`: a position is NaN or infinite."""

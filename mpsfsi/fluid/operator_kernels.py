@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ._jit import njit, njit_inline, prange
+from .._jit import njit, njit_inline, prange
 from .neighbour_kernels import dist2
 
 

@@ -7,11 +7,14 @@ positive definite. Ghost particles enter as hydrostatic Neumann mirrors through 
 right-hand side. Solvers:
 
 - ``'amg'``: conjugate gradients preconditioned by one V-cycle of PyAMG smoothed
-  aggregation; :class:`PPESolver` reuses the hierarchy over several steps (the
+  aggregation, smoothed by Gauss-Seidel in one row block per thread
+  (:class:`mpsfsi.amg.VCycle`); :class:`PPESolver` reuses the hierarchy over several steps (the
   matrix changes little from step to step), rebuilding it every ``amg_reuse``
   steps, when the iterations grow, or when the member set changes;
 - ``'jacobi'``: conjugate gradients preconditioned by the diagonal;
 - ``'bicgstab'``: SciPy BiCGSTAB preconditioned by the diagonal.
+
+The products with the matrix run in parallel (``mpsfsi.sparse``).
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .. import csr_kernels, sparse
 from ..amg import VCycle
 from . import ppe_kernels as pk
 from .params import PPE_SOLVERS as SOLVERS
@@ -234,14 +238,16 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
     # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
     # estimate, so that runs are reproducible; one forward Gauss-Seidel sweep before the
     # coarse correction and one backward after keep the V-cycle symmetric (as CG needs) at
-    # half the sweeps of PyAMG's default symmetric pair on each side
+    # half the sweeps of PyAMG's default symmetric pair on each side (the pair that
+    # VCycle's block sweeps replace)
     return pyamg.smoothed_aggregation_solver(
         A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=("jacobi", {"weighting": "local"}),
         presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}))
 
 
 def _amg(A, theta: float) -> VCycle:
-    return VCycle(amg_hierarchy(A, theta))
+    # one row block per thread: a sweep's result depends on the thread count (at round-off)
+    return VCycle(amg_hierarchy(A, theta), blocks=csr_kernels.threads())
 
 
 class PPESolver:
@@ -346,8 +352,9 @@ class PPESolver:
             nonlocal iterations
             iterations += 1
 
-        p, info = krylov(A, b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M, callback=count)
-        residual = float(np.linalg.norm(b - A @ p) / bnorm)
+        p, info = krylov(sparse.operator(A), b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
+                         callback=count)
+        residual = float(np.linalg.norm(sparse.residual(A, p, b)) / bnorm)
         if rebuilt:
             self._first_iterations = iterations
         self._last_iterations = iterations

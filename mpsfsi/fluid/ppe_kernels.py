@@ -24,7 +24,7 @@ ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 """
 import numpy as np
 
-from ._jit import njit, prange
+from .._jit import njit, prange
 from .neighbour_kernels import dist2
 from .operator_kernels import weight
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import skfem
 
 from mpsfsi.errors import DivergenceError
 from mpsfsi.scene import BoxMesh, ElasticBody

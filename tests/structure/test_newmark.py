@@ -1,6 +1,5 @@
 """Newmark average acceleration: energy conservation and second-order convergence."""
 import numpy as np
-import pytest
 
 from mpsfsi.scene import BoxMesh, ElasticBody, Material
 from mpsfsi.structure.body import ElasticStructure

@@ -1,6 +1,6 @@
-"""Numba compile flags of the fluid kernels, set in one place.
+"""Numba compile flags of the kernels (fluid particles, sparse rows), set in one place.
 
-``njit`` compiles a kernel: parallel (``prange`` over destination particles),
+``njit`` compiles a kernel: parallel (``prange`` over destination particles or rows),
 cached on disk, IEEE-strict arithmetic (``fastmath=False``) so that results do not
 depend on the compiler's reassociation. ``njit_inline`` compiles the small scalar
 helpers (the kernel function W of Eq 3) that the kernels call.

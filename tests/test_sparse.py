@@ -1,0 +1,95 @@
+"""The parallel CSR products and block Gauss-Seidel sweeps (mpsfsi.sparse, mpsfsi.csr_kernels)."""
+import numba
+import numpy as np
+import pyamg
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from mpsfsi import csr_kernels as ck
+from mpsfsi import sparse
+
+
+def random_csr(m, k, index_dtype, seed=0):
+    A = sp.random(m, k, density=0.05, format="csr", random_state=seed)
+    A.indices, A.indptr = A.indices.astype(index_dtype), A.indptr.astype(index_dtype)
+    return A
+
+
+def spd(n=400, seed=1):
+    """A symmetric, diagonally dominant M-matrix like the PPE's, rows in random order."""
+    A = abs(sp.random(n, n, density=0.03, format="csr", random_state=seed))
+    A = A + A.T
+    return (sp.diags(np.asarray(A.sum(axis=1)).ravel() + 0.1) - A).tocsr()
+
+
+@pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
+def test_the_products_equal_scipys(index_dtype):
+    rng = np.random.default_rng(0)
+    A = random_csr(300, 200, index_dtype)
+    x, y0 = rng.standard_normal(200), rng.standard_normal(300)
+    scale = abs(A) @ abs(x)
+    assert np.max(abs(sparse.matvec(A, x) - A @ x) - 1e-14 * scale) <= 0
+    y = y0.copy()
+    sparse.matvec_add(A, x, y)
+    assert np.max(abs(y - (y0 + A @ x)) - 1e-14 * (scale + abs(y0))) <= 0
+    S = spd()
+    z, b = rng.standard_normal((2, S.shape[0]))
+    assert np.max(abs(sparse.residual(S, z, b) - (b - S @ z)) - 1e-14 * (abs(S) @ abs(z) + abs(b))) <= 0
+    # other formats go through SciPy
+    assert np.array_equal(sparse.matvec(A.tocsc(), x), A.tocsc() @ x)
+    assert np.array_equal(sparse.operator(A).matvec(x), sparse.matvec(A, x))
+
+
+def test_the_inverse_diagonal():
+    S = spd()
+    out = np.empty(S.shape[0])
+    ck.inverse_diagonal(S.indptr, S.indices, S.data, out)
+    assert np.max(abs(out * S.diagonal() - 1)) <= 1e-15
+
+
+def sweep(A, x, b, blocks, backward):
+    out, scratch, inv_diag = x.copy(), np.empty_like(x), 1 / A.diagonal()
+    ck.gauss_seidel(A.indptr, A.indices, A.data, inv_diag, out, b, blocks, backward, scratch)
+    return out
+
+
+@pytest.mark.parametrize("backward", [False, True], ids=["forward", "backward"])
+def test_one_block_is_pyamgs_sweep(backward):
+    S = spd()
+    rng = np.random.default_rng(2)
+    x, b = rng.standard_normal((2, S.shape[0]))
+    reference = x.copy()
+    pyamg.relaxation.relaxation.gauss_seidel(S, reference, b, sweep="backward" if backward else "forward")
+    assert np.max(abs(sweep(S, x, b, 1, backward) - reference)) <= 1e-13 * np.max(abs(reference))
+
+
+@pytest.mark.parametrize("blocks", [2, 3, 7])
+@pytest.mark.parametrize("backward", [False, True], ids=["forward", "backward"])
+def test_block_sweep_is_gauss_seidel_inside_jacobi_between(blocks, backward):
+    """x + (D + L_b)^-1 (b - A x), L_b the strictly lower part of A inside the blocks (upper backward)."""
+    S = spd()
+    n = S.shape[0]
+    rng = np.random.default_rng(3)
+    x, b = rng.standard_normal((2, n))
+    edges = np.arange(blocks + 1) * n // blocks
+    block = np.searchsorted(edges, np.arange(n), side="right") - 1
+    C = S.tocoo()
+    inside = block[C.row] == block[C.col]
+    part = (C.col <= C.row) if not backward else (C.col >= C.row)
+    T = sp.csr_matrix((C.data[inside & part], (C.row[inside & part], C.col[inside & part])), shape=S.shape)
+    expected = x + spla.spsolve_triangular(T, b - S @ x, lower=not backward)
+    assert np.max(abs(sweep(S, x, b, blocks, backward) - expected)) <= 1e-12 * np.max(abs(expected))
+
+
+def test_a_sweep_does_not_depend_on_the_thread_count():
+    S = spd(2000)
+    rng = np.random.default_rng(4)
+    x, b = rng.standard_normal((2, S.shape[0]))
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = sweep(S, x, b, 4, False)
+    finally:
+        numba.set_num_threads(threads)
+    assert np.array_equal(sweep(S, x, b, 4, False), one)
