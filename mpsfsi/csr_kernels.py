@@ -13,9 +13,7 @@ took 0.50 ms on one thread with the casts, 1.04 ms without and 0.56 ms through S
 import numba
 import numpy as np
 
-from ._jit import njit, prange
-
-U = np.uint64
+from ._jit import U, njit, prange
 
 
 @njit

@@ -10,7 +10,7 @@ Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in
 import numba
 import numpy as np
 
-from .._jit import njit, njit_inline, prange
+from .._jit import U, njit, njit_inline, prange
 
 BAD_POSITION = 1
 """Status of :func:`bin_particles`: a position is NaN or infinite."""
@@ -175,8 +175,8 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
     overflow = 0
     for i in prange(n):
         k = 0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if dist2(x, i, j) < r2:
                 if k < cap:
                     out_nbr[i, k] = j

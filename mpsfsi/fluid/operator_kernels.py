@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .._jit import njit, njit_inline, prange
+from .._jit import U, njit, njit_inline, prange
 from .neighbour_kernels import dist2
 
 
@@ -54,13 +54,13 @@ def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_o
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         ni = 0.0
         for d in range(dim):
             f_out[i, d] = 0.0
             fw_out[i, d] = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             r = 0.0
             for d in range(dim):
                 r += (x[j, d] - x[i, d]) ** 2
@@ -97,11 +97,11 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
     """
     m = phi.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         for c in range(m):
             out[i, c] = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if not source[j]:
                 continue
             r2 = dist2(x, i, j)
@@ -131,10 +131,10 @@ def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         acc = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if not member[j]:
                 continue
             r2 = 0.0
@@ -218,17 +218,17 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         base = -p[i] if mode == 0 else p[i]
         if mode == 1:
-            for s in range(cnt[i]):
-                j = nbr[i, s]
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
                 if dist2(x, i, j) < re * re and p[j] < base:
                     base = p[j]
         for d in range(dim):
             out[i, d] = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             r2 = dist2(x, i, j)
             w = weight(np.sqrt(r2), re)
             if w > 0.0:
@@ -237,8 +237,8 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
                     out[i, d] += f * (x[j, d] - x[i, d])
         if mode == 2:
             c = np.zeros((dim, dim))
-            for s in range(cnt[i]):
-                j = nbr[i, s]
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
                 r2 = dist2(x, i, j)
                 w = weight(np.sqrt(r2), re)
                 if w > 0.0:
@@ -271,11 +271,11 @@ def shift(x, nbr, cnt, rows, re, coef, normal_limit, out):
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         g = np.zeros(dim)
         f = np.zeros(dim)
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             r2 = dist2(x, i, j)
             r = np.sqrt(r2)
             w = weight(r, re)
@@ -302,10 +302,10 @@ def wetted(x, nbr, cnt, rows, fluid, re, out):
     out : ndarray, shape (n,), bool, out
     """
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         found = False
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if fluid[j] and dist2(x, i, j) < re * re:
                 found = True
                 break
@@ -333,11 +333,11 @@ def ghost_pressure(x, p, member, nbr, cnt, rows, re, rho, g, out):
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         num = 0.0
         den = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if not member[j]:
                 continue
             r2 = 0.0
@@ -381,11 +381,11 @@ def collision(x, v, nbr, cnt, rows, fluid, distance, wall_distance, restitution,
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         for d in range(dim):
             out[i, d] = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             r2 = dist2(x, i, j)
             contact = distance if fluid[j] else wall_distance
             if r2 >= contact * contact:     # most of the list: no velocity read
@@ -460,13 +460,13 @@ def wall_friction(x, v, nbr, cnt, rows, fluid, l0, nu, dt, out):
     dim = x.shape[1]
     reach = 1.5 * l0
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         normal = np.zeros(dim)
         wall_v = np.zeros(dim)
         total = 0.0
         nearest = reach
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if fluid[j]:
                 continue
             r = np.sqrt(dist2(x, i, j))

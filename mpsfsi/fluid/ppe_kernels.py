@@ -24,7 +24,7 @@ ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 """
 import numpy as np
 
-from .._jit import njit, prange
+from .._jit import U, njit, prange
 from .neighbour_kernels import dist2
 from .operator_kernels import weight
 
@@ -52,11 +52,11 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
     """
     re2 = re * re
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         c = 1
         if not surface[i]:
-            for s in range(cnt[i]):
-                j = nbr[i, s]
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
                 if row_of[j] >= 0 and not surface[j]:
                     c += dist2(x, i, j) < re2           # fill_matrix's test
         counts[k] = c
@@ -90,13 +90,13 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
     re2 = re * re
     bad = 0
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         pos = indptr[k] + 1
         diag = diag_surface
         if not surface[i]:
             diag = shift
-            for s in range(cnt[i]):
-                j = nbr[i, s]
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
                 if row_of[j] < 0:
                     continue
                 r2 = dist2(x, i, j)
@@ -134,12 +134,12 @@ def dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out)
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         if surface[i]:
             continue
         acc = 0.0
-        for s in range(cnt[i]):
-            j = nbr[i, s]
+        for s in range(U(cnt[i])):
+            j = U(nbr[i, s])
             if row_of[j] < 0 or not surface[j] or p_fixed[j] == 0.0:
                 continue
             r2 = 0.0
@@ -178,12 +178,12 @@ def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u,
     """
     dim = x.shape[1]
     for k in prange(len(rows)):
-        i = rows[k]
+        i = U(rows[k])
         acc = 0.0
         if not surface[i]:
             fluid_row = fluid[i]
-            for s in range(cnt[i]):
-                j = nbr[i, s]
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
                 if row_of[j] >= 0:
                     continue
                 r2 = 0.0
