@@ -7,9 +7,6 @@ the cycle's own sweeps. :class:`VCycle` applies the same cycle without them, and
 keeps the levels of a scalar problem (PyAMG's 1 x 1-block BSR) as CSR, whose products
 and Gauss-Seidel sweeps are faster.
 
-On the 131,620-row PPE of the 212,652-particle 3D dam break a cycle took 204 ms
-through ``aspreconditioner`` and 130 ms here (``python benchmarks/fluid_step.py``).
-
 A hierarchy built for one matrix can precondition a nearby one (the next time
 steps' PPEs): :meth:`VCycle.operator` then smooths on the new finest matrix and keeps
 the coarse levels. CG streams one finest matrix instead of two.
@@ -17,6 +14,10 @@ the coarse levels. CG streams one finest matrix instead of two.
 The products with CSR levels run in parallel (``mpsfsi.sparse``). Given ``blocks``,
 the CSR levels are also smoothed in parallel: Gauss-Seidel within row blocks, Jacobi
 between them (``sparse.gauss_seidel``), instead of PyAMG's one-thread sweeps.
+
+On the 589,376-row PPE of the 822,352-particle 3D dam break a cycle took 975 ms
+through ``aspreconditioner``, 570 ms here with PyAMG's sweeps and 367 ms with two row
+blocks (2 threads; ``python benchmarks/fluid_step.py --large``).
 """
 from __future__ import annotations
 

@@ -7,8 +7,7 @@ do not depend on the number of threads.
 
 Loop counters and indices are cast to unsigned integers (``U``): Numba then indexes
 without its negative-index wraparound test, which otherwise costs a compare and a
-select per entry. On the 21,002-row PPE of ``benchmarks/dambreak_2d.py`` a product
-took 0.50 ms on one thread with the casts, 1.04 ms without and 0.56 ms through SciPy.
+select per entry and made a one-thread product slower than SciPy's.
 """
 import numba
 import numpy as np

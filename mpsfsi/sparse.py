@@ -5,9 +5,9 @@ The kernels (and Numba) are imported at the first CSR product: a structure-only 
 whose matrices are block (BSR) matrices, does not load them.
 
 SciPy's CSR product runs on one thread. On the 2-core development machine the
-product with the 131,620-row PPE of the 212,652-particle 3D dam break
-(``benchmarks/fluid_step.py``) took 35.9 ms through SciPy and 24.3 ms through
-:func:`matvec` (2 threads); with the 21,002-row 2D PPE 0.56 and 0.27 ms.
+product with the 589,376-row PPE of the 822,352-particle 3D dam break
+(``python benchmarks/fluid_step.py --large``) took 171 ms through SciPy and 106 ms
+through :func:`matvec` (2 threads).
 """
 from __future__ import annotations
 
