@@ -7,12 +7,30 @@ do not depend on the number of threads.
 
 Loop counters and indices are cast to unsigned integers (``U``): Numba then indexes
 without its negative-index wraparound test, which otherwise costs a compare and a
-select per entry and made a one-thread product slower than SciPy's.
+select per entry and made a one-thread product slower than SciPy's. A row's sum runs
+in two interleaved partial sums, whose additions do not wait on each other: on the
+589,376-row PPE of ``benchmarks/fluid_step.py --large`` the product streams about 12 %
+faster than with one.
 """
 import numba
 import numpy as np
 
-from ._jit import U, njit, prange
+from ._jit import U, njit, njit_inline, prange
+
+
+@njit_inline
+def row_dot(indptr, indices, data, x, i):
+    """sum_e data[e] x[indices[e]] over the entries e of row i, in two partial sums."""
+    a = 0.0
+    b = 0.0
+    e, end = U(indptr[i]), U(indptr[i + 1])
+    while e + U(1) < end:
+        a += data[e] * x[U(indices[e])]
+        b += data[e + U(1)] * x[U(indices[e + U(1)])]
+        e += U(2)
+    if e < end:
+        a += data[e] * x[U(indices[e])]
+    return a + b
 
 
 @njit
@@ -26,30 +44,21 @@ def matvec(indptr, indices, data, x, y):
     y : ndarray, shape (m,), out
     """
     for i in prange(len(y)):
-        s = 0.0
-        for e in range(U(indptr[i]), U(indptr[i + 1])):
-            s += data[e] * x[U(indices[e])]
-        y[i] = s
+        y[i] = row_dot(indptr, indices, data, x, U(i))
 
 
 @njit
 def matvec_add(indptr, indices, data, x, y):
     """y += A x (shapes as in :func:`matvec`; y in/out)."""
     for i in prange(len(y)):
-        s = 0.0
-        for e in range(U(indptr[i]), U(indptr[i + 1])):
-            s += data[e] * x[U(indices[e])]
-        y[i] += s
+        y[i] += row_dot(indptr, indices, data, x, U(i))
 
 
 @njit
 def residual(indptr, indices, data, x, b, r):
     """r = b - A x for a square A (x, b, r of shape (m,); r out)."""
     for i in prange(len(r)):
-        s = b[i]
-        for e in range(U(indptr[i]), U(indptr[i + 1])):
-            s -= data[e] * x[U(indices[e])]
-        r[i] = s
+        r[i] = b[i] - row_dot(indptr, indices, data, x, U(i))
 
 
 @njit
@@ -97,8 +106,8 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
     for blk in prange(blocks):
         lo = U(blk * m // blocks)
         width = U((blk + 1) * m // blocks) - lo
-        for t in range(width):
-            i = lo + width - U(1) - t if backward else lo + t
+        for step in range(width):
+            i = lo + width - U(1) - step if backward else lo + step
             s = b[i]
             for e in range(U(indptr[i]), U(indptr[i + U(1)])):
                 j = U(indices[e])
