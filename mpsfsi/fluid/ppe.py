@@ -220,6 +220,14 @@ def amg_strength(n0: float) -> float:
     return STRONG_WEIGHT / n0
 
 
+MAX_COARSE = 1000
+"""Rows below which the AMG coarsening stops and the cycle solves its coarsest level directly
+(sparse LU). The 21,002-row 2D PPE of ``benchmarks/dambreak_2d.py`` then has two levels
+(816 coarse rows) instead of five (to 2 rows); the direct coarse solve saves a CG
+iteration and halves the set-up; the 589,376-row 3D PPE keeps its 5,444 and 125-row
+levels."""
+
+
 def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
     """The smoothed-aggregation hierarchy that preconditions the PPE.
 
@@ -242,7 +250,8 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
     # VCycle's block sweeps replace)
     return pyamg.smoothed_aggregation_solver(
         A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=("jacobi", {"weighting": "local"}),
-        presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}))
+        presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}),
+        max_coarse=MAX_COARSE, coarse_solver="splu")
 
 
 def _amg(A, theta: float) -> VCycle:

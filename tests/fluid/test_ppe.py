@@ -74,12 +74,14 @@ def test_zero_right_hand_side_and_non_convergence():
 
 def test_reused_hierarchy_on_a_changed_matrix():
     """A hierarchy built for one matrix preconditions a perturbed, permuted one: CG still converges."""
-    A = system(2)
+    hi = (40.0, 30.0)                                  # 1,200 rows: more than ppe.MAX_COARSE, two levels
+    A = system(2, hi=hi)
+    assert len(ppe.amg_hierarchy(A, 0.0).levels) > 1
     solver = ppe.PPESolver("amg", 1e-10, 500, amg_reuse=10)
     b = np.random.default_rng(2).standard_normal(A.shape[0])
     first = solver.solve(A, b)
     perm = np.random.default_rng(3).permutation(A.shape[0])
-    B = system(2, seed=1)[perm][:, perm]               # other jitter, rows permuted (a re-sort)
+    B = system(2, seed=1, hi=hi)[perm][:, perm]        # other jitter, rows permuted (a re-sort)
     second = solver.solve(B, b[perm], ids=perm)
     assert first.rebuilt and not second.rebuilt and solver.builds == 1
     assert second.converged
