@@ -137,11 +137,11 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
             for ay in range(max(cy - reach, 0), min(cy + reach + 1, dims[1])):
                 for az in range(max(cz - reach, 0), min(cz + reach + 1, dims[2])):
                     cc = (ax * dims[1] + ay) * dims[2] + az
-                    for s in range(cell_start[cc], cell_start[cc + 1]):
-                        j = sorted_idx[s]
-                        if j == i:
+                    for s in range(U(cell_start[cc]), U(cell_start[cc + 1])):
+                        j = U(sorted_idx[s])
+                        if j == U(i):
                             continue
-                        if dist2(x, i, j) < r2:
+                        if dist2(x, U(i), j) < r2:
                             if k < cap:
                                 nbr[i, k] = j
                             k += 1
