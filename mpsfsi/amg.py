@@ -15,8 +15,8 @@ The products with CSR levels run in parallel (``mpsfsi.sparse``). Given ``blocks
 the CSR levels are also smoothed in parallel: Gauss-Seidel within row blocks, Jacobi
 between them (``sparse.gauss_seidel``), instead of PyAMG's one-thread sweeps.
 
-On the 589,376-row PPE of the 822,352-particle 3D dam break a cycle took 975 ms
-through ``aspreconditioner``, 570 ms here with PyAMG's sweeps and 367 ms with two row
+On the 589,376-row PPE of the 822,352-particle 3D dam break a cycle took 986 ms
+through ``aspreconditioner``, 557 ms here with PyAMG's sweeps and 396 ms with two row
 blocks (2 threads; ``python benchmarks/fluid_step.py --large``).
 """
 from __future__ import annotations

@@ -8,9 +8,7 @@ do not depend on the number of threads.
 Loop counters and indices are cast to unsigned integers (``U``): Numba then indexes
 without its negative-index wraparound test, which otherwise costs a compare and a
 select per entry and made a one-thread product slower than SciPy's. A row's sum runs
-in two interleaved partial sums, whose additions do not wait on each other: on the
-589,376-row PPE of ``benchmarks/fluid_step.py --large`` the product streams about 12 %
-faster than with one.
+in two interleaved partial sums, whose additions do not wait on each other.
 """
 import numba
 import numpy as np

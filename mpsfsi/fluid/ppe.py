@@ -223,9 +223,10 @@ def amg_strength(n0: float) -> float:
 MAX_COARSE = 1000
 """Rows below which the AMG coarsening stops and the cycle solves its coarsest level directly
 (sparse LU). The 21,002-row 2D PPE of ``benchmarks/dambreak_2d.py`` then has two levels
-(816 coarse rows) instead of five (to 2 rows); the direct coarse solve saves a CG
-iteration and halves the set-up; the 589,376-row 3D PPE keeps its 5,444 and 125-row
-levels."""
+(816 coarse rows) instead of five (to 2 rows), and CG takes 9 iterations per step over
+the first 0.3 s instead of 12 (``--t-end 0.3``); the 589,376-row 3D PPE of
+``benchmarks/fluid_step.py --large`` keeps its 5,444 and 125-row levels, without the
+7-row one, and takes 10 iterations instead of 12."""
 
 
 def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
