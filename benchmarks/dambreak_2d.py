@@ -3,7 +3,8 @@
 Speed (default): Koshizuka & Oka's column scaled to L = 1 m: water 1 m x 2 m in a
 tank 4 m long, l0 = 0.01 m (20,000 fluid particles). Runs ``--t-end`` seconds of
 physical time (default 0.05 s), ``--repeat`` times from the start, and extrapolates
-the median wall time to one simulated second.
+the median wall time to one simulated second; also prints the steps, PPE iterations,
+AMG builds and the AMG levels of the last PPE.
 
 Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, in a
 4L tank, at l0 = L / N for each N given; runs to the last experimental time
@@ -24,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, surge_front
+from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe, surge_front
 
 EXPERIMENT = str(Path(__file__).parents[1] / "cases" / "data" / "koshizuka_oka1996_exp_front_pysph.csv")
 
@@ -68,6 +69,9 @@ def speed(args):
                   f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, AMG builds "
                   f"{sum(i['amg_rebuilt'] for i in infos)}")
             print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(parts, l0) / L:.3f}")
+            A = solver.ppe_system[0]
+            levels = ppe.amg_hierarchy(A, ppe.amg_strength(solver.lap.n0)).levels
+            print("AMG levels of the last PPE (rows): " + " ".join(str(level.A.shape[0]) for level in levels))
         print(f"run {run + 1}: simulated {simulated:.4f} s in {wall:.1f} s wall: {wall / simulated:.0f} s wall per "
               "simulated second; share of wall time: " + ", ".join(f"{p} {v:.0%}" for p, v in phases.items()))
     print(f"median of {args.repeat}: {np.median(per_second):.0f} s wall per simulated second")
