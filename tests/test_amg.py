@@ -111,3 +111,22 @@ def test_a_bad_block_count_is_refused(blocks):
     A = pyamg.gallery.poisson((10, 10), format="csr")
     with pytest.raises(ValueError, match="blocks = "):
         VCycle(pyamg.smoothed_aggregation_solver(A), blocks=blocks)
+
+
+def test_block_sweeps_on_a_permuted_changed_matrix_stay_symmetric_positive():
+    """The PPE's path: a hierarchy of an older matrix, the current matrix with its rows
+    permuted, sweeps in row blocks. CG converges on it."""
+    A = pyamg.gallery.poisson((40, 40), format="csr")
+    rng = np.random.default_rng(6)
+    rows = rng.permutation(A.shape[0])
+    changed = (A + 0.3 * sp.diags(rng.uniform(0, 1, A.shape[0])) @ abs(A)).tocsr()
+    changed = ((changed + changed.T) / 2).tocsr()[rows][:, rows].tocsr()
+    ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=50)
+    assert len(ml.levels) > 1
+    M = VCycle(ml, blocks=3).operator(changed, rows)
+    r, s = rng.standard_normal((2, A.shape[0]))
+    z = M.matvec(r)
+    assert abs(s @ z - r @ M.matvec(s)) <= 1e-12 * np.linalg.norm(s) * np.linalg.norm(z)
+    assert r @ z > 0
+    x, info = spla.cg(changed, r, rtol=1e-10, atol=0.0, M=M)
+    assert info == 0 and np.linalg.norm(changed @ x - r) <= 1e-10 * np.linalg.norm(r)
