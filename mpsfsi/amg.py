@@ -1,4 +1,5 @@
-"""One multigrid V-cycle of a PyAMG hierarchy as a Krylov preconditioner.
+"""One multigrid V-cycle of a PyAMG hierarchy as a Krylov preconditioner, and the
+smoothed-aggregation hierarchy of a scalar matrix (:func:`smoothed_aggregation`).
 
 PyAMG's ``MultilevelSolver.aspreconditioner`` applies ``solve(b, maxiter=1)``, which
 also forms the residual b - A x before and after its cycle to test a tolerance: two
@@ -138,3 +139,72 @@ class VCycle:
             return cycle(0, np.ravel(b))
 
         return spla.LinearOperator(levels[0].A.shape, matvec=apply, dtype=levels[0].A.dtype)
+
+
+def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega: float = 4 / 3,
+                         improve_sweeps: int = 4, blocks: int = 1) -> pyamg.MultilevelSolver:
+    """The smoothed-aggregation hierarchy of a scalar symmetric positive definite matrix.
+
+    The hierarchy of ``pyamg.smoothed_aggregation_solver(A, symmetry='symmetric',
+    strength=('symmetric', {'theta': theta}), smooth=('jacobi', {'omega': omega,
+    'weighting': 'local'}), improve_candidates=(('gauss_seidel', {'sweep': 'symmetric',
+    'iterations': improve_sweeps}), None), max_coarse=max_coarse, coarse_solver='splu')``
+    (with ``blocks = 1``, up to round-off), built with PyAMG's strength of connection
+    and aggregation, and without PyAMG's copies of the matrix. Per level:
+
+    - the near-null vector B (ones) relaxed on A B = 0 by ``improve_sweeps`` forward and
+      backward Gauss-Seidel sweeps in ``blocks`` row blocks (finest level only);
+    - the tentative prolongation T of the aggregates (B fitted on each);
+    - P = T - omega D^-1 A T with D_ii = sum_j |a_ij| (PyAMG's "local" weighting);
+    - R = P^T and the Galerkin product R (A P).
+
+    The coarsening stops at ``max_coarse`` rows or 10 levels, as PyAMG's.
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m), float64
+    theta : float
+        Symmetric strength threshold.
+    max_coarse : int
+        Rows below which the coarsest level is solved directly (sparse LU).
+    omega : float
+        Weight of the prolongation smoother.
+    improve_sweeps : int
+        Symmetric sweep pairs that relax the near-null vector (0: none).
+    blocks : int
+        Row blocks of those sweeps (:func:`mpsfsi.sparse.gauss_seidel`).
+
+    Returns
+    -------
+    pyamg.MultilevelSolver
+        With forward Gauss-Seidel pre- and backward post-smoothers, as :class:`VCycle`
+        uses them without ``blocks``.
+    """
+    A = sp.csr_matrix(A, dtype=np.float64)
+    levels = []
+    B = np.ones((A.shape[0], 1))
+    while len(levels) < 9 and A.shape[0] > max_coarse:
+        C = pyamg.strength.symmetric_strength_of_connection(A, theta)
+        aggregates, _ = pyamg.aggregation.standard_aggregation(C)
+        if not levels and improve_sweeps:
+            x, zero, scratch = np.ones(A.shape[0]), np.zeros(A.shape[0]), np.empty(A.shape[0])
+            inv_diag = sparse.inverse_diagonal(A)
+            for _ in range(improve_sweeps):
+                sparse.gauss_seidel(A, inv_diag, x, zero, blocks, False, scratch)
+                sparse.gauss_seidel(A, inv_diag, x, zero, blocks, True, scratch)
+            B = x[:, None]
+        T, B = pyamg.aggregation.fit_candidates(aggregates, B)
+        T = T.tocsr()
+        P = (T - sp.diags(omega / sparse.abs_row_sums(A)) @ (A @ T)).tocsr()
+        R = P.T.tocsr()
+        level = pyamg.MultilevelSolver.Level()
+        level.A, level.P, level.R = A, P, R
+        levels.append(level)
+        A = (R @ (A @ P)).tocsr()
+    level = pyamg.MultilevelSolver.Level()
+    level.A = A
+    levels.append(level)
+    ml = pyamg.MultilevelSolver(levels, coarse_solver="splu")
+    pyamg.relaxation.smoothing.change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
+                                                ("gauss_seidel", {"sweep": "backward"}))
+    return ml

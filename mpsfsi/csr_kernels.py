@@ -71,6 +71,16 @@ def inverse_diagonal(indptr, indices, data, out):
 
 
 @njit
+def abs_row_sums(indptr, indices, data, out):
+    """out_i = sum_j |a_ij| (shape (m,), out)."""
+    for i in prange(len(out)):
+        s = 0.0
+        for e in range(U(indptr[i]), U(indptr[i + 1])):
+            s += abs(data[e])
+        out[i] = s
+
+
+@njit
 def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old):
     """One Gauss-Seidel sweep for A x = b in ``blocks`` row blocks, the blocks in parallel.
 

@@ -107,6 +107,22 @@ def inverse_diagonal(A) -> np.ndarray:
     return out
 
 
+def abs_row_sums(A) -> np.ndarray:
+    """sum_j |a_ij| of each row of a CSR matrix (``csr_kernels.abs_row_sums``).
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, k), float64
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    out = np.empty(A.shape[0])
+    _kernels().abs_row_sums(A.indptr, A.indices, A.data, out)
+    return out
+
+
 def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, blocks: int, backward: bool,
                  scratch: np.ndarray) -> None:
     """One Gauss-Seidel sweep on A x = b in ``blocks`` row blocks, in place of x (``csr_kernels.gauss_seidel``).

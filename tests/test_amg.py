@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from mpsfsi.amg import VCycle
+from mpsfsi.amg import VCycle, smoothed_aggregation
 
 
 def hierarchies():
@@ -130,3 +130,38 @@ def test_block_sweeps_on_a_permuted_changed_matrix_stay_symmetric_positive():
     assert r @ z > 0
     x, info = spla.cg(changed, r, rtol=1e-10, atol=0.0, M=M)
     assert info == 0 and np.linalg.norm(changed @ x - r) <= 1e-10 * np.linalg.norm(r)
+
+
+@pytest.mark.parametrize("shift", [1e-3, 0.5], ids=["near-singular", "shifted"])
+def test_smoothed_aggregation_is_pyamgs_hierarchy(shift):
+    """The finest level's P and R and the first Galerkin product equal those of PyAMG's
+    smoothed_aggregation_solver with the PPE's options, to round-off; the coarser levels
+    aggregate in the storage order of their own products (PyAMG's greedy aggregation
+    follows it), and CG takes as many iterations with either hierarchy. Each builder gets
+    its own copy of A: PyAMG sorts the column indices in place."""
+    # Poisson with its off-diagonal entries scaled at random, so that no strength test ties
+    A = pyamg.gallery.poisson((60, 60), format="csr")
+    off = sp.triu(A, 1).tocsr()
+    off.data *= np.random.default_rng(8).uniform(0.5, 1.5, off.nnz)
+    off = off + off.T
+    A = (sp.diags(np.asarray(abs(off).sum(axis=1)).ravel() + shift) - off).tocsr()
+    theta, max_coarse = 0.1, 100
+    reference = pyamg.smoothed_aggregation_solver(
+        A.copy(), symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=("jacobi", {"weighting": "local"}),
+        improve_candidates=(("gauss_seidel", {"sweep": "symmetric", "iterations": 4}), None), max_coarse=max_coarse,
+        coarse_solver="splu")
+    ml = smoothed_aggregation(A.copy(), theta, max_coarse)
+    assert len(ml.levels) > 2 and len(reference.levels) > 2
+    P, theirs = ml.levels[0].P, reference.levels[0].P
+    assert abs(P - theirs).max() <= 1e-12 * abs(theirs).max()
+    assert abs(ml.levels[0].R - theirs.T).max() <= 1e-12 * abs(theirs).max()
+    assert abs(ml.levels[1].A - reference.levels[1].A).max() <= 1e-12 * abs(reference.levels[1].A).max()
+    assert ml.levels[-1].A.shape[0] <= max_coarse
+    r = np.random.default_rng(7).standard_normal(A.shape[0])
+    counts = []
+    for hierarchy in (ml, reference):
+        calls = []
+        x, info = spla.cg(A, r, rtol=1e-10, atol=0.0, M=VCycle(hierarchy, blocks=2).operator(), callback=calls.append)
+        assert info == 0 and np.linalg.norm(A @ x - r) <= 1e-10 * np.linalg.norm(r)
+        counts.append(len(calls))
+    assert counts[0] <= counts[1] + 1

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .. import csr_kernels, sparse
-from ..amg import VCycle
+from ..amg import VCycle, smoothed_aggregation
 from . import ppe_kernels as pk
 from .params import PPE_SOLVERS as SOLVERS
 
@@ -245,14 +245,10 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
         Its ``levels`` hold the matrices of each level.
     """
     # "local" weighting of the prolongation smoother avoids a randomised spectral-radius
-    # estimate, so that runs are reproducible; one forward Gauss-Seidel sweep before the
-    # coarse correction and one backward after keep the V-cycle symmetric (as CG needs) at
-    # half the sweeps of PyAMG's default symmetric pair on each side (the pair that
-    # VCycle's block sweeps replace)
-    return pyamg.smoothed_aggregation_solver(
-        A, symmetry="symmetric", strength=("symmetric", {"theta": theta}), smooth=("jacobi", {"weighting": "local"}),
-        presmoother=("gauss_seidel", {"sweep": "forward"}), postsmoother=("gauss_seidel", {"sweep": "backward"}),
-        max_coarse=MAX_COARSE, coarse_solver="splu")
+    # estimate, so that runs are reproducible; the cycle's sweeps are VCycle's (one
+    # forward before the coarse correction, one backward after). The hierarchy is
+    # PyAMG's smoothed aggregation, built without PyAMG's copies of the matrix
+    return smoothed_aggregation(A, theta, MAX_COARSE, blocks=csr_kernels.threads())
 
 
 def _amg(A, theta: float) -> VCycle:
