@@ -126,6 +126,52 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
             x[i] += s * inv_diag[i]
 
 
+@njit
+def matmat_count(a_indptr, a_indices, b_indptr, b_indices, b_cols, chunks, counts):
+    """Entries of each row of C = A B (Gustavson's row-by-row product): counts, shape (m,), out.
+
+    The rows run in ``chunks`` contiguous chunks in parallel, each with its own marker of
+    the columns seen (``b_cols`` entries); a row's result does not depend on the chunks.
+    """
+    m = len(counts)
+    for c in prange(chunks):
+        seen = np.full(b_cols, -1, np.int64)
+        for i in range(c * m // chunks, (c + 1) * m // chunks):
+            k = 0
+            for e in range(U(a_indptr[i]), U(a_indptr[i + 1])):
+                j = U(a_indices[e])
+                for f in range(U(b_indptr[j]), U(b_indptr[j + U(1)])):
+                    col = U(b_indices[f])
+                    if seen[col] != i:
+                        seen[col] = i
+                        k += 1
+            counts[i] = k
+
+
+@njit
+def matmat_fill(a_indptr, a_indices, a_data, b_indptr, b_indices, b_data, b_cols, chunks, indptr, indices, data):
+    """Columns and values of C = A B into the rows ``indptr`` from :func:`matmat_count`
+    (indices, data out; columns in the order they first appear in a row)."""
+    m = len(indptr) - 1
+    for c in prange(chunks):
+        at = np.full(b_cols, -1, np.int64)              # entry of the column in the current row
+        for i in range(c * m // chunks, (c + 1) * m // chunks):
+            start = indptr[i]
+            k = start
+            for e in range(U(a_indptr[i]), U(a_indptr[i + 1])):
+                j = U(a_indices[e])
+                v = a_data[e]
+                for f in range(U(b_indptr[j]), U(b_indptr[j + U(1)])):
+                    col = U(b_indices[f])
+                    if at[col] < start:                 # not yet in row i (earlier rows lie below start)
+                        at[col] = k
+                        indices[k] = col
+                        data[k] = v * b_data[f]
+                        k += 1
+                    else:
+                        data[at[col]] += v * b_data[f]
+
+
 def threads() -> int:
     """Numba's thread count: the row blocks that keep every thread busy in :func:`gauss_seidel`.
 

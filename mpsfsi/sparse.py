@@ -107,6 +107,34 @@ def inverse_diagonal(A) -> np.ndarray:
     return out
 
 
+def matmat(A, B) -> sp.csr_matrix:
+    """A B of two CSR matrices, in parallel over A's rows (``csr_kernels.matmat_count`` and
+    ``matmat_fill``); other formats through SciPy.
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (m, k)
+    B : sparse matrix, shape (k, n)
+
+    Returns
+    -------
+    csr_matrix, shape (m, n)
+        Column indices unsorted within a row.
+    """
+    if not (is_csr(A) and is_csr(B)):
+        return sp.csr_matrix(A @ B)
+    kernels = _kernels()
+    chunks = 4 * kernels.threads()
+    counts = np.empty(A.shape[0], np.int64)
+    kernels.matmat_count(A.indptr, A.indices, B.indptr, B.indices, B.shape[1], chunks, counts)
+    indptr = np.zeros(A.shape[0] + 1, np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    indices, data = np.empty(indptr[-1], np.int32), np.empty(indptr[-1])
+    kernels.matmat_fill(A.indptr, A.indices, A.data, B.indptr, B.indices, B.data, B.shape[1], chunks, indptr,
+                        indices, data)
+    return sp.csr_matrix((data, indices, indptr), shape=(A.shape[0], B.shape[1]))
+
+
 def abs_row_sums(A) -> np.ndarray:
     """sum_j |a_ij| of each row of a CSR matrix (``csr_kernels.abs_row_sums``).
 

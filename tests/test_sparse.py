@@ -93,3 +93,13 @@ def test_a_sweep_does_not_depend_on_the_thread_count():
     finally:
         numba.set_num_threads(threads)
     assert np.array_equal(sweep(S, x, b, 4, False), one)
+
+
+@pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
+def test_the_matrix_product_equals_scipys(index_dtype):
+    A, B = random_csr(300, 200, index_dtype, seed=1), random_csr(200, 150, index_dtype, seed=2)
+    C = sparse.matmat(A, B)
+    reference = (A @ B).tocsr()
+    assert C.shape == reference.shape and C.nnz == reference.nnz
+    assert abs(C - reference).max() <= 1e-14 * abs(reference).max()
+    assert abs(sparse.matmat(A.tocsc(), B) - reference).max() <= 1e-14 * abs(reference).max()
