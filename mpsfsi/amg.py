@@ -151,8 +151,8 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     'iterations': improve_sweeps}), None), max_coarse=max_coarse, coarse_solver='splu')``
     (with ``blocks = 1``, up to round-off), built with PyAMG's strength of connection
     and aggregation, and without PyAMG's copies of the matrix. On the 589,376-row PPE
-    of ``python benchmarks/fluid_step.py --large`` the set-up takes 9.1 s with SciPy's
-    products and 20.7 s through PyAMG. Per level:
+    of ``python benchmarks/fluid_step.py --large`` the set-up takes 6.7 s, against
+    20.7 s through PyAMG. Per level:
 
     - the near-null vector B (ones) relaxed on A B = 0 by ``improve_sweeps`` forward and
       backward Gauss-Seidel sweeps in ``blocks`` row blocks (finest level only);
