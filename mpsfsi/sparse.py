@@ -16,9 +16,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 
-
 def _kernels():
-    from . import csr_kernels
+    from . import csr_kernels        # Numba on first use (see the module docstring)
     return csr_kernels
 
 
