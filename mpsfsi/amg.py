@@ -142,13 +142,13 @@ class VCycle:
 
 
 def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega: float = 4 / 3,
-                         improve_sweeps: int = 4, blocks: int = 1) -> pyamg.MultilevelSolver:
+                         improve_sweeps: int = 4, blocks: int = 1, coarse_solver: str = "splu") -> pyamg.MultilevelSolver:
     """The smoothed-aggregation hierarchy of a scalar symmetric positive definite matrix.
 
     The hierarchy of ``pyamg.smoothed_aggregation_solver(A, symmetry='symmetric',
     strength=('symmetric', {'theta': theta}), smooth=('jacobi', {'omega': omega,
     'weighting': 'local'}), improve_candidates=(('gauss_seidel', {'sweep': 'symmetric',
-    'iterations': improve_sweeps}), None), max_coarse=max_coarse, coarse_solver='splu')``
+    'iterations': improve_sweeps}), None), max_coarse=max_coarse, coarse_solver=coarse_solver)``
     (with ``blocks = 1``, up to round-off), built with PyAMG's strength of connection
     and aggregation, and without PyAMG's copies of the matrix. On the 589,376-row PPE
     of ``python benchmarks/fluid_step.py --large`` the set-up takes 6.7 s, against
@@ -169,13 +169,16 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     theta : float
         Symmetric strength threshold.
     max_coarse : int
-        Rows below which the coarsest level is solved directly (sparse LU).
+        Rows below which the coarsening stops and the coarsest level is solved directly.
     omega : float
         Weight of the prolongation smoother.
     improve_sweeps : int
         Symmetric sweep pairs that relax the near-null vector (0: none).
     blocks : int
         Row blocks of those sweeps (:func:`mpsfsi.sparse.gauss_seidel`).
+    coarse_solver : str
+        PyAMG's solver of the coarsest level ('splu': sparse LU; 'pinv': a dense
+        pseudo-inverse, for a few rows).
 
     Returns
     -------
@@ -207,7 +210,7 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     level = pyamg.MultilevelSolver.Level()
     level.A = A
     levels.append(level)
-    ml = pyamg.MultilevelSolver(levels, coarse_solver="splu")
+    ml = pyamg.MultilevelSolver(levels, coarse_solver=coarse_solver)
     pyamg.relaxation.smoothing.change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
                                                 ("gauss_seidel", {"sweep": "backward"}))
     return ml

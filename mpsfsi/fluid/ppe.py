@@ -226,7 +226,14 @@ MAX_COARSE = 1000
 (816 coarse rows) instead of five (to 2 rows), and CG takes 9 iterations per step over
 the first 0.3 s instead of 12 (``--t-end 0.3``); the 589,376-row 3D PPE of
 ``benchmarks/fluid_step.py --large`` keeps its 5,444 and 125-row levels, without the
-7-row one, and takes 10 iterations instead of 12."""
+7-row one, and takes 10 iterations instead of 12. A PPE of at most this many rows
+coarsens down to :data:`SMALL_COARSE` rows instead."""
+
+SMALL_COARSE = 10
+"""The coarsest level of a PPE of at most :data:`MAX_COARSE` rows (PyAMG's default, solved
+by a dense pseudo-inverse). A direct solve of the whole PPE would be refactorised as the
+matrix changes, step by step: in the 2D gate (``dambreak-gate`` coarse-2d, about 700
+rows) 500 factorisations took 2.9 s of a 0.02 s run's 11 s (a scratch profile)."""
 
 
 def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
@@ -248,7 +255,9 @@ def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:
     # estimate, so that runs are reproducible; the cycle's sweeps are VCycle's (one
     # forward before the coarse correction, one backward after). The hierarchy is
     # PyAMG's smoothed aggregation, built without PyAMG's copies of the matrix
-    return smoothed_aggregation(A, theta, MAX_COARSE, blocks=csr_kernels.threads())
+    if A.shape[0] > MAX_COARSE:
+        return smoothed_aggregation(A, theta, MAX_COARSE, blocks=csr_kernels.threads())
+    return smoothed_aggregation(A, theta, SMALL_COARSE, blocks=csr_kernels.threads(), coarse_solver="pinv")
 
 
 def _amg(A, theta: float) -> VCycle:

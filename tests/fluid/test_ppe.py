@@ -102,3 +102,12 @@ def test_solver_raises_on_a_non_converged_solve():
     solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, ppe_solver="jacobi", ppe_maxiter=1, ppe_tol=1e-12))
     with pytest.raises(ppe.PPEConvergenceError, match=r"step 1 .*relative residual .*ppe_maxiter = 1"):
         solver.step()
+
+
+def test_a_small_ppe_still_coarsens():
+    """Below ppe.MAX_COARSE rows the hierarchy goes down to SMALL_COARSE rows (a dense coarse
+    solve), not one sparse LU of the whole PPE, which every changed matrix would refactorise."""
+    A = system(2, hi=(20.0, 15.0))                   # 300 rows
+    levels = ppe.amg_hierarchy(A, 0.0).levels
+    assert A.shape[0] < ppe.MAX_COARSE and len(levels) > 1
+    assert levels[-1].A.shape[0] <= ppe.SMALL_COARSE
