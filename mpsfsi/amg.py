@@ -201,7 +201,9 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
             B = x[:, None]
         T, B = pyamg.aggregation.fit_candidates(aggregates, B)
         T = T.tocsr()
-        P = (T - sp.diags(omega / sparse.abs_row_sums(A)) @ sparse.matmat(A, T)).tocsr()
+        D = sparse.abs_row_sums(A)
+        scale = np.divide(omega, D, out=np.zeros_like(D), where=D != 0)     # PyAMG's: 0 for an empty row
+        P = (T - sp.diags(scale) @ sparse.matmat(A, T)).tocsr()
         R = P.T.tocsr()
         level = pyamg.MultilevelSolver.Level()
         level.A, level.P, level.R = A, P, R
