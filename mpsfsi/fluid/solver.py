@@ -44,6 +44,7 @@ from threadpoolctl import ThreadpoolController
 
 from . import operator_kernels as ok
 from . import ppe
+from . import state_kernels as sk
 from .neighbours import NeighbourList
 from .operators import lattice_constants
 from .params import MPSParams, _fail
@@ -257,7 +258,7 @@ class MPSSolver:
             The time step.
         """
         P = self.params
-        u = max(float(np.sqrt(np.max(np.sum(self._v[self._fluid] ** 2, axis=1)))), self._u_fall)
+        u = max(sk.max_speed(self._v, self._fluid), self._u_fall)
         dt = P.courant * P.l0 / u if u > 0 else math.inf
         if P.nu > 0:
             dt = min(dt, self.lap.lam / (4 * P.dim * P.nu))
@@ -339,21 +340,21 @@ class MPSSolver:
         self._update_neighbours(may_sort=True)
         lap_time("neighbours")
         x, v, f = self._x, self._v, self._fluid
-        accel = np.broadcast_to(g, (len(f), dim))
+        zero = np.zeros(dim)                            # no constant term in sk.add_scaled
         fluid = self._kind == FLUID
         log_law = P.wall_friction == "log-law"
+        lap = v                                         # any array of v's shape where nu = 0
         if P.nu > 0:
             lap = np.empty_like(v)
             ok.laplacian(x, v, self._list.nbr, self._list.cnt, f, re_lap, coef_lap,
                          fluid if log_law else np.ones_like(fluid), lap)
-            accel = accel + P.nu * lap[f]
-        v[f] += dt * accel
+        sk.add_scaled(v, f, lap, dt * P.nu, dt * g)
         if log_law:
             dv = np.empty_like(v)
             ok.wall_friction(x, v, self._list.nbr, self._list.cnt, f, fluid, P.l0, P.nu, dt, dv)
-            v[f] += dv[f]
-        x[f] += dt * v[f]
-        x[self._moving] += dt * v[self._moving]
+            sk.add_scaled(v, f, dv, 1.0, zero)
+        sk.add_scaled(x, f, v, dt, zero)
+        sk.add_scaled(x, self._moving, v, dt, zero)
         lap_time("rest")
 
         # 2. collisions (at x*)
@@ -363,8 +364,8 @@ class MPSSolver:
             dv = np.empty_like(v)
             ok.collision(x, v, self._list.nbr, self._list.cnt, f, self._kind == FLUID,
                          P.collision_distance * P.l0, P.wall_collision_distance * P.l0, P.restitution, dv)
-            v[f] += dv[f]
-            x[f] += dt * dv[f]
+            sk.add_scaled(v, f, dv, 1.0, zero)
+            sk.add_scaled(x, f, dv, dt, zero)
             lap_time("rest")
             self._update_neighbours()
         nbr, cnt = self._list.restrict(x, re_grad)
@@ -465,12 +466,12 @@ class MPSSolver:
         # 5. corrector (Eq 4)
         grad = np.empty_like(x)
         ok.gradient(x, p, nbr, cnt, f, re_grad, coef_grad, ok.GRADIENT_MODES[P.gradient], grad)
-        v[f] -= dt / rho * grad[f]
-        x[f] -= dt**2 / rho * grad[f]
+        sk.add_scaled(v, f, grad, -dt / rho, zero)
+        sk.add_scaled(x, f, grad, -dt**2 / rho, zero)
         if P.shifting > 0:
             shifted = f[~self._surface[f]]
             ok.shift(x, nbr, cnt, shifted, re_grad, coef_grad, self.SHIFT_NORMAL * self.grad.f0, grad)
-            x[shifted] -= P.shifting * P.l0**2 * grad[shifted]
+            sk.add_scaled(x, shifted, grad, -P.shifting * P.l0**2, zero)
         self.time += dt
         self.n_steps += 1
         self._steps_since_sort += 1
@@ -587,9 +588,7 @@ class MPSSolver:
     def _check(self, step: int) -> None:
         """Raise on a NaN or a particle outside the domain, naming the particle and the step."""
         lo, hi = self.domain
-        if (np.isfinite(self._x).all() and np.isfinite(self._v).all() and np.isfinite(self._p).all()
-                and np.all(self._x.min(axis=0, initial=np.inf) >= lo)
-                and np.all(self._x.max(axis=0, initial=-np.inf) <= hi)):
+        if sk.first_bad(self._x, self._v, self._p, lo, hi) < 0:
             return                          # the common case, without per-particle masks
         advice = (f"reduce the Courant number (params.courant = {self.params.courant}) or pass a "
                   "smaller dt to step()")
