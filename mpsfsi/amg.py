@@ -48,8 +48,19 @@ class _Level:
         if self.blocks is None:
             self.pre, self.post = pre, post
         else:
+            self.mid = sparse.split_rows(A)
             self.inv_diag = sparse.inverse_diagonal(A)
             self.scratch = np.empty(A.shape[0])
+
+    def presmooth(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pre-smoother's sweep on A x = b from x = 0, and the residual b - A x: (x, r)."""
+        if self.blocks is None:
+            x = np.zeros_like(b)
+            self.pre(self.A, x, b)
+            return x, sparse.residual(self.A, x, b)
+        x, r = np.empty_like(b), np.empty_like(b)
+        sparse.gauss_seidel_from_zero(self.A, self.mid, self.inv_diag, b, self.blocks, x, r)
+        return x, r
 
     def smooth(self, x: np.ndarray, b: np.ndarray, backward: bool) -> None:
         """One sweep on A x = b, in place of x: the pre-smoother, or the post-smoother if ``backward``."""
@@ -129,9 +140,8 @@ class VCycle:
             if depth == len(levels):
                 return solve_coarse(coarsest, b)
             level = levels[depth]
-            x = np.zeros_like(b)
-            level.smooth(x, b, backward=False)
-            sparse.matvec_add(level.P, cycle(depth + 1, sparse.matvec(level.R, sparse.residual(level.A, x, b))), x)
+            x, r = level.presmooth(b)
+            sparse.matvec_add(level.P, cycle(depth + 1, sparse.matvec(level.R, r)), x)
             level.smooth(x, b, backward=True)
             return x
 

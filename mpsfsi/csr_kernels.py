@@ -126,6 +126,74 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
             x[i] += s * inv_diag[i]
 
 
+
+@njit
+def split_rows(indptr, indices, data, mid):
+    """Reorder each row's entries in place, columns j <= i first and j > i after (the matrix is unchanged).
+
+    mid[i] (shape (m,), out) is the first entry of row i with j > i. A row already in
+    that order (a sorted row, or the PPE's, diagonal first) is only read.
+    """
+    for i in prange(len(mid)):
+        a, b = indptr[i], indptr[i + 1] - 1
+        while True:
+            while a <= b and indices[a] <= i:
+                a += 1
+            while a <= b and indices[b] > i:
+                b -= 1
+            if a >= b:
+                break
+            indices[a], indices[b] = indices[b], indices[a]
+            data[a], data[b] = data[b], data[a]
+            a += 1
+            b -= 1
+        mid[i] = a
+
+
+@njit
+def gauss_seidel_from_zero(indptr, indices, data, mid, inv_diag, b, blocks, x, r):
+    """The forward sweep of :func:`gauss_seidel` from x = 0, and its residual r = b - A x.
+
+    From x = 0 the sweep is x = (D + L_b)^-1 b: row i reads only its entries j < i in
+    its block, the first part of the rows :func:`split_rows` ordered (``mid``). The
+    residual is then b - A x = -(A - D - L_b) x: the entries j > i and those of the
+    earlier blocks. Together one pass over the matrix instead of a sweep and a product.
+
+    Parameters
+    ----------
+    indptr, indices, data : CSR arrays of A, shape (m, m), rows ordered by :func:`split_rows`
+    mid : ndarray, shape (m,)
+        From :func:`split_rows`.
+    inv_diag : ndarray, shape (m,)
+        1 / a_ii.
+    b : ndarray, shape (m,)
+    blocks : int
+        Row blocks, >= 1.
+    x, r : ndarray, shape (m,), out
+    """
+    m = len(x)
+    for blk in prange(blocks):
+        lo = U(blk * m // blocks)
+        for i in range(lo, U((blk + 1) * m // blocks)):
+            s = b[i]
+            for e in range(U(indptr[i]), U(mid[i])):
+                j = U(indices[e])
+                if lo <= j < i:
+                    s -= data[e] * x[j]
+            x[i] = s * inv_diag[i]
+    for blk in prange(blocks):
+        lo = U(blk * m // blocks)
+        for i in range(lo, U((blk + 1) * m // blocks)):
+            s = 0.0
+            for e in range(U(indptr[i]), U(mid[i])):
+                j = U(indices[e])
+                if j < lo:
+                    s -= data[e] * x[j]
+            for e in range(U(mid[i]), U(indptr[i + U(1)])):
+                s -= data[e] * x[U(indices[e])]
+            r[i] = s
+
+
 @njit
 def matmat_count(a_indptr, a_indices, b_indptr, b_indices, b_cols, chunks, counts):
     """Entries of each row of C = A B (Gustavson's row-by-row product): counts, shape (m,), out.

@@ -168,6 +168,44 @@ def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, blocks: 
     _kernels().gauss_seidel(A.indptr, A.indices, A.data, inv_diag, x, b, blocks, backward, scratch)
 
 
+def split_rows(A) -> np.ndarray:
+    """Reorder the entries of each row of a CSR A in place, columns j <= i first (``csr_kernels.split_rows``).
+
+    A is the same matrix after it, with unsorted indices.
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m), float64
+
+    Returns
+    -------
+    mid : ndarray, shape (m,), int64
+        The first entry of row i with column j > i.
+    """
+    mid = np.empty(A.shape[0], np.int64)
+    _kernels().split_rows(A.indptr, A.indices, A.data, mid)
+    A.has_sorted_indices = False
+    return mid
+
+
+def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarray, blocks: int,
+                           x: np.ndarray, r: np.ndarray) -> None:
+    """:func:`gauss_seidel` forward from x = 0, and r = b - A x, in one pass (``csr_kernels.gauss_seidel_from_zero``).
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m), float64, its rows ordered by :func:`split_rows`
+    mid : ndarray, shape (m,)
+        From :func:`split_rows`.
+    inv_diag : ndarray, shape (m,)
+        :func:`inverse_diagonal` of A.
+    b : ndarray, shape (m,)
+    blocks : int
+    x, r : ndarray, shape (m,), out
+    """
+    _kernels().gauss_seidel_from_zero(A.indptr, A.indices, A.data, mid, inv_diag, b, blocks, x, r)
+
+
 def operator(A) -> spla.LinearOperator:
     """A as a LinearOperator whose products are :func:`matvec` (for SciPy's Krylov solvers).
 

@@ -103,3 +103,35 @@ def test_the_matrix_product_equals_scipys(index_dtype):
     assert C.shape == reference.shape and C.nnz == reference.nnz
     assert abs(C - reference).max() <= 1e-14 * abs(reference).max()
     assert abs(sparse.matmat(A.tocsc(), B) - reference).max() <= 1e-14 * abs(reference).max()
+
+
+def test_split_rows_reorders_without_changing_the_matrix():
+    S = spd()
+    rng = np.random.default_rng(6)
+    for i in range(S.shape[0]):                         # shuffle each row's entries
+        seg = slice(S.indptr[i], S.indptr[i + 1])
+        order = rng.permutation(S.indptr[i + 1] - S.indptr[i])
+        S.indices[seg], S.data[seg] = S.indices[seg][order], S.data[seg][order]
+    S.has_sorted_indices = False
+    before = S.toarray()
+    mid = sparse.split_rows(S)
+    assert np.array_equal(S.toarray(), before) and not S.has_sorted_indices
+    rows = np.repeat(np.arange(S.shape[0]), np.diff(S.indptr))
+    upper = np.arange(S.nnz) >= np.repeat(mid, np.diff(S.indptr))
+    assert np.array_equal(upper, S.indices > rows)
+    again = S.indices.copy()
+    assert np.array_equal(sparse.split_rows(S), mid) and np.array_equal(S.indices, again)   # only read
+
+
+@pytest.mark.parametrize("blocks", [1, 2, 3, 7])
+def test_the_sweep_from_zero_is_the_sweep_and_its_residual(blocks):
+    S = spd()
+    b = np.random.default_rng(7).standard_normal(S.shape[0])
+    x_ref = sweep(S, np.zeros_like(b), b, blocks, backward=False)
+    r_ref = b - S @ x_ref
+    mid = sparse.split_rows(S)
+    x, r = np.empty_like(b), np.empty_like(b)
+    sparse.gauss_seidel_from_zero(S, mid, 1 / S.diagonal(), b, blocks, x, r)
+    # the same sums in another order: round-off of the row sums of |a_ij x_j|
+    assert np.max(abs(x - x_ref) / (abs(S) @ abs(x_ref) / S.diagonal() + abs(b) / S.diagonal())) <= 1e-14
+    assert np.max(abs(r - r_ref) / (abs(S) @ abs(x_ref) + abs(b))) <= 1e-14
