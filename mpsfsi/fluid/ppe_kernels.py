@@ -78,8 +78,9 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
         Diagonal of a free-surface row.
     indptr : ndarray, shape (m + 1,), int64
     indices : ndarray, shape (nnz,), int32, out
-        Column indices; the diagonal comes first in each row, the others in
-        neighbour-list order.
+        Column indices; each row holds the diagonal first, then the columns below it
+        in neighbour-list order, then those above it in reverse order (the order of
+        ``mpsfsi.sparse.split_rows``, which then only reads the rows).
     data : ndarray, shape (nnz,), 1/m2, out
 
     Returns
@@ -91,7 +92,7 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
     bad = 0
     for k in prange(len(rows)):
         i = U(rows[k])
-        pos = indptr[k] + 1
+        low, high = indptr[k] + 1, indptr[k + 1] - 1
         diag = diag_surface
         if not surface[i]:
             diag = shift
@@ -104,9 +105,14 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
                     w = coef * weight(np.sqrt(r2), re)
                     diag += w
                     if not surface[j]:
-                        indices[pos] = row_of[j]
+                        col = row_of[j]
+                        pos = low if col < k else high
+                        indices[pos] = col
                         data[pos] = -w
-                        pos += 1
+                        if col < k:
+                            low += 1
+                        else:
+                            high -= 1
         indices[indptr[k]] = k
         data[indptr[k]] = diag
         if not np.isfinite(diag):
