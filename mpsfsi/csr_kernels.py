@@ -48,9 +48,8 @@ def block_dot(indices, data, inside, outside, lo, width, start, end):
     """sum_e data[e] x_j, j = indices[e], over start <= e < end: x = ``inside`` for the columns
     lo <= j < lo + width of a row block, ``outside`` for the others; four partial sums.
 
-    A Gauss-Seidel row waits on the row before it: its sum is a chain of additions,
-    which four partial sums shorten (one sweep of the 2D dam break's PPE: 0.41 ms with
-    one sum, 0.34 ms with four).
+    A Gauss-Seidel row waits on the row before it, so the latency of its sum, a chain
+    of additions, sets the sweep's pace: four partial sums shorten the chain.
     """
     s0 = 0.0
     s1 = 0.0
