@@ -30,6 +30,29 @@ def weights(r, re, out):
         out[k] = weight(r[k], re)
 
 
+
+@njit_inline
+def row3(a, i):
+    """Row i of an (n, m) array, m <= 3, as three numbers (0 past m).
+
+    The kernels sum a particle's vectors in local variables, which stay in registers:
+    sums into ``out[i, d]`` go through memory, as ``out`` might overlap the inputs.
+    """
+    m = a.shape[1]
+    return a[i, 0], (a[i, 1] if m > 1 else 0.0), (a[i, 2] if m > 2 else 0.0)
+
+
+@njit_inline
+def set_row3(a, i, v0, v1, v2):
+    """Row i of an (n, m) array, m <= 3, from three numbers (those past m dropped)."""
+    m = a.shape[1]
+    a[i, 0] = v0
+    if m > 1:
+        a[i, 1] = v1
+    if m > 2:
+        a[i, 2] = v2
+
+
 @njit
 def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_out):
     """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11), with its wall part.
@@ -52,28 +75,25 @@ def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_o
     fw_out : ndarray, shape (n, D), out
         The part of F_i from the neighbours that are not fluid.
     """
-    dim = x.shape[1]
     for k in prange(len(rows)):
         i = U(rows[k])
-        ni = 0.0
-        for d in range(dim):
-            f_out[i, d] = 0.0
-            fw_out[i, d] = 0.0
+        y0, y1, y2 = row3(x, i)
+        ni = f0 = f1 = f2 = w0 = w1 = w2 = 0.0
         for s in range(U(cnt[i])):
             j = U(nbr[i, s])
-            r = 0.0
-            for d in range(dim):
-                r += (x[j, d] - x[i, d]) ** 2
-            r = np.sqrt(r)
+            t0, t1, t2 = row3(x, j)
+            t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+            r = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
             w = weight(r, re)
             if w > 0.0:
                 ni += w
-                for d in range(dim):
-                    fd = coef * (x[j, d] - x[i, d]) / r * w
-                    f_out[i, d] += fd
-                    if not fluid[j]:
-                        fw_out[i, d] += fd
+                c = coef / r * w
+                f0, f1, f2 = f0 + c * t0, f1 + c * t1, f2 + c * t2
+                if not fluid[j]:
+                    w0, w1, w2 = w0 + c * t0, w1 + c * t1, w2 + c * t2
         n_out[i] = ni
+        set_row3(f_out, i, f0, f1, f2)
+        set_row3(fw_out, i, w0, w1, w2)
 
 
 @njit
@@ -95,11 +115,12 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
     out : ndarray, shape (n, m), out
         Units of phi / m2.
     """
-    m = phi.shape[1]
+    if phi.shape[1] > 3:
+        raise ValueError("laplacian: phi has more than 3 components")
     for k in prange(len(rows)):
         i = U(rows[k])
-        for c in range(m):
-            out[i, c] = 0.0
+        p0, p1, p2 = row3(phi, i)
+        a0 = a1 = a2 = 0.0
         for s in range(U(cnt[i])):
             j = U(nbr[i, s])
             if not source[j]:
@@ -108,8 +129,9 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
             if r2 >= re * re:
                 continue
             w = coef * weight(np.sqrt(r2), re)
-            for c in range(m):
-                out[i, c] += (phi[j, c] - phi[i, c]) * w
+            q0, q1, q2 = row3(phi, j)
+            a0, a1, a2 = a0 + (q0 - p0) * w, a1 + (q1 - p1) * w, a2 + (q2 - p2) * w
+        set_row3(out, i, a0, a1, a2)
 
 
 @njit
@@ -225,16 +247,18 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
                 j = U(nbr[i, s])
                 if dist2(x, i, j) < re * re and p[j] < base:
                     base = p[j]
-        for d in range(dim):
-            out[i, d] = 0.0
+        y0, y1, y2 = row3(x, i)
+        g0 = g1 = g2 = 0.0
         for s in range(U(cnt[i])):
             j = U(nbr[i, s])
-            r2 = dist2(x, i, j)
+            t0, t1, t2 = row3(x, j)
+            t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+            r2 = t0 * t0 + t1 * t1 + t2 * t2
             w = weight(np.sqrt(r2), re)
             if w > 0.0:
                 f = coef * (p[j] - base) / r2 * w
-                for d in range(dim):
-                    out[i, d] += f * (x[j, d] - x[i, d])
+                g0, g1, g2 = g0 + f * t0, g1 + f * t1, g2 + f * t2
+        set_row3(out, i, g0, g1, g2)
         if mode == 2:
             c = np.zeros((dim, dim))
             for s in range(U(cnt[i])):

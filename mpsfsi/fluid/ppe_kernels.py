@@ -92,7 +92,7 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
     bad = 0
     for k in prange(len(rows)):
         i = U(rows[k])
-        low, high = indptr[k] + 1, indptr[k + 1] - 1
+        low, high = U(indptr[k] + 1), U(indptr[k + 1] - 1)
         diag = diag_surface
         if not surface[i]:
             diag = shift
@@ -106,13 +106,14 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
                     diag += w
                     if not surface[j]:
                         col = row_of[j]
-                        pos = low if col < k else high
-                        indices[pos] = col
-                        data[pos] = -w
                         if col < k:
-                            low += 1
+                            indices[low] = col
+                            data[low] = -w
+                            low += U(1)
                         else:
-                            high -= 1
+                            indices[high] = col
+                            data[high] = -w
+                            high -= U(1)
         indices[indptr[k]] = k
         data[indptr[k]] = diag
         if not np.isfinite(diag):
