@@ -65,8 +65,9 @@ def speed(args):
         parts = solver.particles
         if run == 0:
             print(f"particles {parts.n} (fluid {parts.count(0)}), l0 = {l0} m, courant {args.courant}, {len(infos)} "
-                  f"steps, median dt {np.median([i['dt'] for i in infos]):.2e} s, median PPE iterations "
-                  f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, AMG builds "
+                  f"steps, median dt {np.median([i['dt'] for i in infos]):.2e} s, PPE iterations median "
+                  f"{np.median([i['ppe_iterations'] for i in infos]):.0f}, mean "
+                  f"{np.mean([i['ppe_iterations'] for i in infos]):.2f}, AMG builds "
                   f"{sum(i['amg_rebuilt'] for i in infos)}")
             print(f"surge front at t = {solver.time:.3f} s: x / L = {surge_front(parts, l0) / L:.3f}")
             A = solver.ppe_system[0]

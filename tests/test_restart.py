@@ -80,7 +80,7 @@ def _tank(**params):
 
 def _fluid_runs(tmp_path, monkeypatch, scene):
     # the interrupt at step 13 falls between re-sorts (every 10 steps) and, with the default
-    # amg_reuse = 20, inside the reuse of one AMG hierarchy: the checkpoint carries both over
+    # amg_reuse = 40, inside the reuse of one AMG hierarchy: the checkpoint carries both over
     full = mpsfsi.simulate(scene, progress=False, out=tmp_path / "full")
     resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, 13)
     a, b = full.model.fluid, resumed.model.fluid

@@ -70,7 +70,10 @@ class MPSParams:
         of wall particles sliding past each other into a pressure ~ gamma / dt^2.
     amg_reuse : int
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
-        rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``).
+        rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``). Over the
+        first 0.1 s of ``python benchmarks/dambreak_2d.py --t-end 0.1 --repeat 1``
+        (313 steps) 40 builds 7 hierarchies and takes 8.04 iterations per step on
+        average; 20 builds 15 and takes 8.01.
     gradient : {'paper', 'pmin', 'corrected'}
         Eq 4 as printed (p_j + p_i), the p_j - p_min,i variant, or the corrected
         difference form, exact for a linear pressure field on any particle arrangement
@@ -158,7 +161,7 @@ class MPSParams:
     ppe_maxiter: int = 1000
     wall_pressure: str = "ppe"
     wall_source: str = "all"
-    amg_reuse: int = 20
+    amg_reuse: int = 40
     gradient: str = "paper"
     surface_pressure: str = "zero"
     shifting: float = 0.0
