@@ -377,7 +377,7 @@ class MPSSolver:
         ok.density_and_asymmetry(x, nbr, cnt, m, fluid, re_grad, coef_grad, self._density, asym, wall_part)
         beta, interior = P.surface_thresholds
         ratio = self._density[m] / self.grad.n0
-        asymmetric = np.linalg.norm(asym[m], axis=1) > P.alpha * self.grad.f0
+        asymmetric = sk.row_norms(asym, m) > P.alpha * self.grad.f0
         if P.surface_pressure == "hydrostatic":
             asym[m] = open_asymmetry(asym[m], wall_part[m])
             asymmetric |= np.linalg.norm(asym[m], axis=1) > self.OPEN_SURFACE * self.grad.f0

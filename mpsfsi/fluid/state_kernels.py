@@ -34,15 +34,21 @@ def add_scaled(y, rows, w, c, a):
 @njit
 def max_speed(v, rows):
     """max over i in ``rows`` of |v_i| (units of v; 0 for no rows)."""
-    top = np.zeros(len(rows))
-    dim = v.shape[1]
+    return row_norms(v, rows).max() if len(rows) else 0.0
+
+
+@njit
+def row_norms(a, rows):
+    """|a_i| for every i in ``rows``: shape (len(rows),), units of a."""
+    out = np.empty(len(rows))
+    dim = a.shape[1]
     for k in prange(len(rows)):
         i = U(rows[k])
         s = 0.0
         for d in range(dim):
-            s += v[i, d] * v[i, d]
-        top[k] = s
-    return math.sqrt(top.max()) if len(rows) else 0.0
+            s += a[i, d] * a[i, d]
+        out[k] = math.sqrt(s)
+    return out
 
 
 @njit

@@ -34,3 +34,9 @@ def test_first_bad_names_the_first_non_finite_or_outside_particle():
     assert sk.first_bad(x, v, p, lo, hi) == 90
     x[40, 0] = np.nan                       # a NaN position is outside every box
     assert sk.first_bad(x, v, p, lo, hi) == 40
+
+
+def test_row_norms():
+    a = np.random.default_rng(6).standard_normal((300, 3))
+    rows = np.arange(1, 300, 2)
+    np.testing.assert_allclose(sk.row_norms(a, rows), np.linalg.norm(a[rows], axis=1), rtol=1e-15)
