@@ -151,6 +151,24 @@ class VCycle:
         return spla.LinearOperator(levels[0].A.shape, matvec=apply, dtype=levels[0].A.dtype)
 
 
+class SparseLU:
+    """The coarse solver x = A^-1 b by SciPy's sparse LU of A, factorised at the first solve.
+
+    PyAMG's 'splu' coarse solver maps b onto the nonzero columns and back with two
+    sparse products at every solve, for coarse matrices with empty rows; those of a
+    scalar symmetric positive definite hierarchy have none, and this one solves
+    directly.
+    """
+
+    def __init__(self):
+        self.lu = None
+
+    def __call__(self, A, b: np.ndarray) -> np.ndarray:
+        if self.lu is None:
+            self.lu = spla.splu(sp.csc_matrix(A))
+        return self.lu.solve(np.ravel(b))
+
+
 def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega: float = 4 / 3,
                          improve_sweeps: int = 4, blocks: int = 1, coarse_solver: str = "splu") -> pyamg.MultilevelSolver:
     """The smoothed-aggregation hierarchy of a scalar symmetric positive definite matrix.
@@ -187,8 +205,8 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     blocks : int
         Row blocks of those sweeps (:func:`mpsfsi.sparse.gauss_seidel`).
     coarse_solver : str
-        PyAMG's solver of the coarsest level ('splu': sparse LU; 'pinv': a dense
-        pseudo-inverse, for a few rows).
+        Solver of the coarsest level: 'splu', :class:`SparseLU`; else PyAMG's
+        (e.g. 'pinv': a dense pseudo-inverse, for a few rows).
 
     Returns
     -------
@@ -222,7 +240,7 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     level = pyamg.MultilevelSolver.Level()
     level.A = A
     levels.append(level)
-    ml = pyamg.MultilevelSolver(levels, coarse_solver=coarse_solver)
+    ml = pyamg.MultilevelSolver(levels, coarse_solver=SparseLU() if coarse_solver == "splu" else coarse_solver)
     pyamg.relaxation.smoothing.change_smoothers(ml, ("gauss_seidel", {"sweep": "forward"}),
                                                 ("gauss_seidel", {"sweep": "backward"}))
     return ml
