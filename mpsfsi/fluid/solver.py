@@ -357,18 +357,23 @@ class MPSSolver:
         sk.add_scaled(x, self._moving, v, dt, zero)
         lap_time("rest")
 
-        # 2. collisions (at x*)
+        # 2. collisions (at x*), on the pairs within re_grad + margin: the lists of step 3 as
+        # long as no particle moves margin / 2 in them (else restricted again)
         self._update_neighbours()
+        margin = min(self.COLLISION_MARGIN * P.l0, self._list.radius - re_grad) if P.collision else 0.0
+        nbr, cnt = self._list.restrict(x, re_grad + margin)
         if P.collision:
             lap_time("neighbours")
             dv = np.empty_like(v)
-            ok.collision(x, v, self._list.nbr, self._list.cnt, f, self._kind == FLUID,
+            ok.collision(x, v, nbr, cnt, f, self._kind == FLUID,
                          P.collision_distance * P.l0, P.wall_collision_distance * P.l0, P.restitution, dv)
             sk.add_scaled(v, f, dv, 1.0, zero)
             sk.add_scaled(x, f, dv, dt, zero)
+            moved = dt * sk.max_speed(dv, f)
             lap_time("rest")
             self._update_neighbours()
-        nbr, cnt = self._list.restrict(x, re_grad)
+            if 2 * moved > margin:
+                nbr, cnt = self._list.restrict(x, re_grad)
         lap_time("neighbours")
 
         # 3. number density (Eq 9) and free surface (Eqs 10-11)
@@ -504,6 +509,12 @@ class MPSSolver:
     the interior bound is also free surface, with ``surface_pressure = 'hydrostatic'``.
     At the top of a tank's corner column it is 0.64 (3D) and 0.80 (2D); below the
     surface row of the 3D coarse tank at rest it stayed under 0.09 over 500 steps."""
+
+    COLLISION_MARGIN = 0.05
+    """Extra radius (l0) of the pair lists within re_grad that the collision model reads,
+    so that the number density and the operators of Eqs 4-11 can use them after it (a
+    pair beyond re_grad weighs 0 in their sums); where the collisions moved a particle
+    more than half of it, the lists are restricted again."""
 
     SHIFT_NORMAL = 0.1
     """|F| / |F|0 (Eq 11) above which shifting drops its component along F (near a free
