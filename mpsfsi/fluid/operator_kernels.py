@@ -53,6 +53,38 @@ def set_row3(a, i, v0, v1, v2):
         a[i, 2] = v2
 
 
+
+CHUNKS = 64
+"""Row chunks of the kernels that keep scratch arrays per chunk (:func:`list_weights`);
+more than the threads, so that the chunks balance. A row's result does not depend on
+them."""
+
+
+@njit_inline
+def chunk(c, n):
+    """Rows [lo, hi) of chunk c of n rows."""
+    return c * n // CHUNKS, (c + 1) * n // CHUNKS
+
+
+@njit_inline
+def list_weights(x, nbr, cnt, i, re, r2, w):
+    """r_ij^2 (m2) and W(r_ij) (Eq 3) over particle i's list, into r2[s] and w[s], s < cnt[i]
+    (r2 may be w: then it holds W).
+
+    The gathers of x come first, in a loop of their own: the square roots and divisions
+    of W then run in a loop over contiguous arrays, which the compiler vectorises (one
+    instruction for four pairs; the scalar ones are not pipelined).
+    """
+    m = U(cnt[i])
+    y0, y1, y2 = row3(x, i)
+    for s in range(m):
+        t0, t1, t2 = row3(x, U(nbr[i, s]))
+        t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+        r2[s] = t0 * t0 + t1 * t1 + t2 * t2
+    for s in range(m):
+        w[s] = weight(np.sqrt(r2[s]), re)
+
+
 @njit
 def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_out):
     """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11), with its wall part.
@@ -117,21 +149,22 @@ def laplacian(x, phi, nbr, cnt, rows, re, coef, source, out):
     """
     if phi.shape[1] > 3:
         raise ValueError("laplacian: phi has more than 3 components")
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        p0, p1, p2 = row3(phi, i)
-        a0 = a1 = a2 = 0.0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            if not source[j]:
-                continue
-            r2 = dist2(x, i, j)
-            if r2 >= re * re:
-                continue
-            w = coef * weight(np.sqrt(r2), re)
-            q0, q1, q2 = row3(phi, j)
-            a0, a1, a2 = a0 + (q0 - p0) * w, a1 + (q1 - p1) * w, a2 + (q2 - p2) * w
-        set_row3(out, i, a0, a1, a2)
+    for c in prange(CHUNKS):
+        w = np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_weights(x, nbr, cnt, i, re, w, w)
+            p0, p1, p2 = row3(phi, i)
+            a0 = a1 = a2 = 0.0
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
+                if not source[j]:
+                    continue
+                ws = coef * w[s]
+                q0, q1, q2 = row3(phi, j)
+                a0, a1, a2 = a0 + (q0 - p0) * ws, a1 + (q1 - p1) * ws, a2 + (q2 - p2) * ws
+            set_row3(out, i, a0, a1, a2)
 
 
 @njit

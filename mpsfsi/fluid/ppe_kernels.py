@@ -26,7 +26,7 @@ import numpy as np
 
 from .._jit import U, njit, prange
 from .neighbour_kernels import dist2
-from .operator_kernels import weight
+from .operator_kernels import CHUNKS, chunk, list_weights, weight
 
 NOT_FINITE = 1
 """Status of :func:`fill_matrix`: a matrix entry is NaN or infinite."""
@@ -90,34 +90,36 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
     """
     re2 = re * re
     bad = 0
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        low, high = U(indptr[k] + 1), U(indptr[k + 1] - 1)
-        diag = diag_surface
-        if not surface[i]:
-            diag = shift
-            for s in range(U(cnt[i])):
-                j = U(nbr[i, s])
-                if row_of[j] < 0:
-                    continue
-                r2 = dist2(x, i, j)
-                if r2 < re2:                    # count_entries' test (W may round to 0 at r = re)
-                    w = coef * weight(np.sqrt(r2), re)
-                    diag += w
+    for c in prange(CHUNKS):
+        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        first, last = chunk(c, len(rows))
+        for k in range(first, last):
+            i = U(rows[k])
+            low, high = U(indptr[k] + 1), U(indptr[k + 1] - 1)
+            diag = diag_surface
+            if not surface[i]:
+                diag = shift
+                list_weights(x, nbr, cnt, i, re, r2, w)
+                for s in range(U(cnt[i])):
+                    j = U(nbr[i, s])
+                    if row_of[j] < 0 or r2[s] >= re2:  # count_entries' test (W may round to 0 at r = re)
+                        continue
+                    ws = coef * w[s]
+                    diag += ws
                     if not surface[j]:
                         col = row_of[j]
                         if col < k:
                             indices[low] = col
-                            data[low] = -w
+                            data[low] = -ws
                             low += U(1)
                         else:
                             indices[high] = col
-                            data[high] = -w
+                            data[high] = -ws
                             high -= U(1)
-        indices[indptr[k]] = k
-        data[indptr[k]] = diag
-        if not np.isfinite(diag):
-            bad += 1
+            indices[indptr[k]] = k
+            data[indptr[k]] = diag
+            if not np.isfinite(diag):
+                bad += 1
     return NOT_FINITE if bad > 0 else 0
 
 
