@@ -42,25 +42,33 @@ class _Level:
     backward after; otherwise PyAMG's ``pre`` and ``post`` smoothers.
     """
 
+    FUSED_MAX_NNZ = 2_000_000
+    """Most entries of a CSR level whose pre-smoothing and residual run as one pass
+    (``sparse.gauss_seidel_from_zero``, over rows split at the diagonal). The fused pass
+    computes each entry once instead of twice, which pays while the matrix sits in the
+    cache (24 MB of CSR arrays here, against the development machine's 32 MB); from
+    memory, its two half-row passes stream worse than a sweep and a product
+    (``python benchmarks/smoothing.py``)."""
+
     def __init__(self, A, P, R, pre, post, blocks: int | None):
         self.A, self.P, self.R = A, P, R
         self.blocks = blocks if sparse.is_csr(A) else None
         if self.blocks is None:
             self.pre, self.post = pre, post
         else:
-            self.mid = sparse.split_rows(A)
+            self.mid = sparse.split_rows(A) if A.nnz <= self.FUSED_MAX_NNZ else None
             self.inv_diag = sparse.inverse_diagonal(A)
             self.scratch = np.empty(A.shape[0])
 
     def presmooth(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pre-smoother's sweep on A x = b from x = 0, and the residual b - A x: (x, r)."""
-        if self.blocks is None:
-            x = np.zeros_like(b)
-            self.pre(self.A, x, b)
-            return x, sparse.residual(self.A, x, b)
-        x, r = np.empty_like(b), np.empty_like(b)
-        sparse.gauss_seidel_from_zero(self.A, self.mid, self.inv_diag, b, self.blocks, x, r)
-        return x, r
+        if self.blocks is not None and self.mid is not None:
+            x, r = np.empty_like(b), np.empty_like(b)
+            sparse.gauss_seidel_from_zero(self.A, self.mid, self.inv_diag, b, self.blocks, x, r)
+            return x, r
+        x = np.zeros_like(b)
+        self.smooth(x, b, backward=False)
+        return x, sparse.residual(self.A, x, b)
 
     def smooth(self, x: np.ndarray, b: np.ndarray, backward: bool) -> None:
         """One sweep on A x = b, in place of x: the pre-smoother, or the post-smoother if ``backward``."""

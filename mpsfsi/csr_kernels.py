@@ -44,27 +44,42 @@ def _pick(inside, outside, lo, width, j):
 
 
 @njit_inline
-def block_dot(indices, data, inside, outside, lo, width, start, end):
-    """sum_e data[e] x_j, j = indices[e], over start <= e < end: x = ``inside`` for the columns
-    lo <= j < lo + width of a row block, ``outside`` for the others; four partial sums.
+def block_dot(indices, data, inside, outside, lo, width, start, end, reverse):
+    """sum_e data[e] x_j, j = indices[e], over start <= e < end (from the end if ``reverse``):
+    x = ``inside`` for the columns lo <= j < lo + width of a row block, ``outside`` for
+    the others; four partial sums.
 
     A Gauss-Seidel row waits on the row before it, so the latency of its sum, a chain
-    of additions, sets the sweep's pace: four partial sums shorten the chain.
+    of additions, sets the sweep's pace: four partial sums shorten the chain. A backward
+    sweep reads its rows from the end, so that the matrix streams in one direction,
+    which the hardware prefetch follows.
     """
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
     s3 = 0.0
-    e = start
-    while e + U(3) < end:
-        s0 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
-        s1 += data[e + U(1)] * _pick(inside, outside, lo, width, U(indices[e + U(1)]))
-        s2 += data[e + U(2)] * _pick(inside, outside, lo, width, U(indices[e + U(2)]))
-        s3 += data[e + U(3)] * _pick(inside, outside, lo, width, U(indices[e + U(3)]))
-        e += U(4)
-    while e < end:
-        s0 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
-        e += U(1)
+    if reverse:
+        e = end
+        while e >= start + U(4):
+            e -= U(4)
+            s0 += data[e + U(3)] * _pick(inside, outside, lo, width, U(indices[e + U(3)]))
+            s1 += data[e + U(2)] * _pick(inside, outside, lo, width, U(indices[e + U(2)]))
+            s2 += data[e + U(1)] * _pick(inside, outside, lo, width, U(indices[e + U(1)]))
+            s3 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
+        while e > start:
+            e -= U(1)
+            s0 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
+    else:
+        e = start
+        while e + U(3) < end:
+            s0 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
+            s1 += data[e + U(1)] * _pick(inside, outside, lo, width, U(indices[e + U(1)]))
+            s2 += data[e + U(2)] * _pick(inside, outside, lo, width, U(indices[e + U(2)]))
+            s3 += data[e + U(3)] * _pick(inside, outside, lo, width, U(indices[e + U(3)]))
+            e += U(4)
+        while e < end:
+            s0 += data[e] * _pick(inside, outside, lo, width, U(indices[e]))
+            e += U(1)
     return (s0 + s1) + (s2 + s3)
 
 
@@ -153,7 +168,7 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
         width = U((blk + 1) * m // blocks) - lo
         for step in range(width):
             i = lo + width - U(1) - step if backward else lo + step
-            s = block_dot(indices, data, x, x_old, lo, width, U(indptr[i]), U(indptr[i + U(1)]))
+            s = block_dot(indices, data, x, x_old, lo, width, U(indptr[i]), U(indptr[i + U(1)]), backward)
             x[i] += (b[i] - s) * inv_diag[i]
 
 
@@ -215,12 +230,12 @@ def gauss_seidel_from_zero(indptr, indices, data, mid, inv_diag, b, blocks, x, r
     for blk in prange(blocks):
         lo = U(blk * m // blocks)
         for i in range(lo, U((blk + 1) * m // blocks)):
-            s = dot(indices, data, x, U(mid[i]), U(indptr[i + U(1)]))
-            for e in range(U(indptr[i]), U(mid[i])):
+            s = 0.0
+            for e in range(U(indptr[i]), U(mid[i])):   # the row in storage order, for the prefetch
                 j = U(indices[e])
                 if j < lo:
                     s += data[e] * x[j]
-            r[i] = -s
+            r[i] = -(s + dot(indices, data, x, U(mid[i]), U(indptr[i + U(1)])))
 
 
 @njit

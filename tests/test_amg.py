@@ -5,6 +5,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from mpsfsi import amg
 from mpsfsi.amg import VCycle, smoothed_aggregation
 
 
@@ -104,6 +105,18 @@ def test_block_sweeps_keep_the_cycle_symmetric_and_one_block_is_pyamgs():
         assert info == 0 and np.linalg.norm(A @ x - r) <= 1e-10 * np.linalg.norm(r)
         counts.append(len(calls))
     assert counts[1] <= counts[0] + 2
+
+
+def test_the_fused_pre_smoothing_is_the_sweep_and_its_residual(monkeypatch):
+    """Levels up to ``FUSED_MAX_NNZ`` entries pre-smooth and take the residual in one pass;
+    larger ones by a sweep and a product: the same cycle up to round-off."""
+    name, A, ml = next(hierarchies())
+    r = np.random.default_rng(6).standard_normal(A.shape[0])
+    fused = VCycle(ml, blocks=4).operator().matvec(r)
+    monkeypatch.setattr(amg._Level, "FUSED_MAX_NNZ", 0)
+    assert VCycle(ml, blocks=4).levels[0].mid is None
+    separate = VCycle(ml, blocks=4).operator().matvec(r)
+    assert np.linalg.norm(fused - separate) <= 1e-12 * np.linalg.norm(separate)
 
 
 @pytest.mark.parametrize("blocks", [0, 2.5])
