@@ -28,6 +28,43 @@ def thread_count() -> int:
 
 
 @njit_inline
+def row3(a, i):
+    """Row i of an (n, m) array, m <= 3, as three numbers (0 past m).
+
+    The kernels sum a particle's vectors in local variables, which stay in registers:
+    sums into ``out[i, d]`` go through memory, as ``out`` might overlap the inputs.
+    """
+    m = a.shape[1]
+    return a[i, 0], (a[i, 1] if m > 1 else 0.0), (a[i, 2] if m > 2 else 0.0)
+
+
+CHUNKS = 64
+"""Row chunks of the kernels that keep scratch arrays per chunk (:func:`list_distances2`);
+more than the threads, so that the chunks balance. A row's result does not depend on
+them."""
+
+
+@njit_inline
+def chunk(c, n):
+    """Rows [lo, hi) of chunk c of n rows."""
+    return c * n // CHUNKS, (c + 1) * n // CHUNKS
+
+
+@njit_inline
+def list_distances2(x, nbr, cnt, i, out):
+    """r_ij^2 (m2) over particle i's list into out[s], s < cnt[i].
+
+    A loop of its own, apart from what the caller does with the distances: the
+    position loads of many pairs then overlap (and a loop over ``out`` alone, such as
+    the square roots and divisions of ``operator_kernels.list_weights``, vectorises).
+    """
+    y0, y1, y2 = row3(x, i)
+    for s in range(U(cnt[i])):
+        t0, t1, t2 = row3(x, U(nbr[i, s]))
+        t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+        out[s] = t0 * t0 + t1 * t1 + t2 * t2
+
+@njit_inline
 def dist2(x, i, j):
     """Squared distance |r_j - r_i|^2 between particles i and j, m2."""
     d2 = 0.0
@@ -173,17 +210,20 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
     cap = out_nbr.shape[1]
     r2 = radius * radius
     overflow = 0
-    for i in prange(n):
-        k = 0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            if dist2(x, i, j) < r2:
-                if k < cap:
-                    out_nbr[i, k] = j
-                k += 1
-        out_cnt[i] = k
-        if k > cap:
-            overflow += 1
+    for c in prange(CHUNKS):
+        d2 = np.empty(nbr.shape[1])
+        lo, hi = chunk(c, n)
+        for i in range(lo, hi):
+            list_distances2(x, nbr, cnt, i, d2)
+            k = 0
+            for s in range(U(cnt[i])):
+                if d2[s] < r2:
+                    if k < cap:
+                        out_nbr[i, k] = nbr[i, s]
+                    k += 1
+            out_cnt[i] = k
+            if k > cap:
+                overflow += 1
     return overflow
 
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .._jit import U, njit, njit_inline, prange
-from .neighbour_kernels import dist2
+from .neighbour_kernels import CHUNKS, chunk, dist2, list_distances2, row3
 
 
 @njit_inline
@@ -32,17 +32,6 @@ def weights(r, re, out):
 
 
 @njit_inline
-def row3(a, i):
-    """Row i of an (n, m) array, m <= 3, as three numbers (0 past m).
-
-    The kernels sum a particle's vectors in local variables, which stay in registers:
-    sums into ``out[i, d]`` go through memory, as ``out`` might overlap the inputs.
-    """
-    m = a.shape[1]
-    return a[i, 0], (a[i, 1] if m > 1 else 0.0), (a[i, 2] if m > 2 else 0.0)
-
-
-@njit_inline
 def set_row3(a, i, v0, v1, v2):
     """Row i of an (n, m) array, m <= 3, from three numbers (those past m dropped)."""
     m = a.shape[1]
@@ -54,18 +43,6 @@ def set_row3(a, i, v0, v1, v2):
 
 
 
-CHUNKS = 64
-"""Row chunks of the kernels that keep scratch arrays per chunk (:func:`list_weights`);
-more than the threads, so that the chunks balance. A row's result does not depend on
-them."""
-
-
-@njit_inline
-def chunk(c, n):
-    """Rows [lo, hi) of chunk c of n rows."""
-    return c * n // CHUNKS, (c + 1) * n // CHUNKS
-
-
 @njit_inline
 def list_weights(x, nbr, cnt, i, re, r2, w):
     """r_ij^2 (m2) and W(r_ij) (Eq 3) over particle i's list, into r2[s] and w[s], s < cnt[i]
@@ -75,13 +52,8 @@ def list_weights(x, nbr, cnt, i, re, r2, w):
     of W then run in a loop over contiguous arrays, which the compiler vectorises (one
     instruction for four pairs; the scalar ones are not pipelined).
     """
-    m = U(cnt[i])
-    y0, y1, y2 = row3(x, i)
-    for s in range(m):
-        t0, t1, t2 = row3(x, U(nbr[i, s]))
-        t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-        r2[s] = t0 * t0 + t1 * t1 + t2 * t2
-    for s in range(m):
+    list_distances2(x, nbr, cnt, i, r2)
+    for s in range(U(cnt[i])):
         w[s] = weight(np.sqrt(r2[s]), re)
 
 

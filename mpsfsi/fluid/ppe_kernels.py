@@ -25,8 +25,8 @@ ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 import numpy as np
 
 from .._jit import U, njit, prange
-from .neighbour_kernels import dist2
-from .operator_kernels import CHUNKS, chunk, list_weights, weight
+from .neighbour_kernels import CHUNKS, chunk, list_distances2
+from .operator_kernels import list_weights, weight
 
 NOT_FINITE = 1
 """Status of :func:`fill_matrix`: a matrix entry is NaN or infinite."""
@@ -51,15 +51,19 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
     counts : ndarray, shape (m,), int64, out
     """
     re2 = re * re
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        c = 1
-        if not surface[i]:
-            for s in range(U(cnt[i])):
-                j = U(nbr[i, s])
-                if row_of[j] >= 0 and not surface[j]:
-                    c += dist2(x, i, j) < re2           # fill_matrix's test
-        counts[k] = c
+    for c in prange(CHUNKS):
+        d2 = np.empty(nbr.shape[1])
+        first, last = chunk(c, len(rows))
+        for k in range(first, last):
+            i = U(rows[k])
+            entries = 1
+            if not surface[i]:
+                list_distances2(x, nbr, cnt, i, d2)
+                for s in range(U(cnt[i])):
+                    j = U(nbr[i, s])
+                    if row_of[j] >= 0 and not surface[j]:
+                        entries += d2[s] < re2      # fill_matrix's test
+            counts[k] = entries
 
 
 @njit
