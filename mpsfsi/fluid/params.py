@@ -72,8 +72,8 @@ class MPSParams:
         Most steps one AMG hierarchy preconditions (1: rebuilt every step); it is
         rebuilt earlier when the PPE iterations grow (``ppe.PPESolver``). Over the
         first 0.1 s of ``python benchmarks/dambreak_2d.py --t-end 0.1 --repeat 1``
-        (313 steps) 40 builds 7 hierarchies and takes 8.04 iterations per step on
-        average; 20 builds 15 and takes 8.01.
+        (313 steps) 40 builds 7 hierarchies and takes 8.53 iterations per step on
+        average; 20 builds 15 and takes 8.50.
     gradient : {'paper', 'pmin', 'corrected'}
         Eq 4 as printed (p_j + p_i), the p_j - p_min,i variant, or the corrected
         difference form, exact for a linear pressure field on any particle arrangement

@@ -437,7 +437,7 @@ class MPSSolver:
             b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
-        guess = np.where(surf, p_fixed[m], self._p_ppe[m])     # the last solution, before any clamp
+        guess = np.where(surf, p_fixed[m], self._p[m])
         passes = 1
         if P.cavitation and self.frozen is None:
             touched = self._walls_near(fluid)
