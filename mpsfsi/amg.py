@@ -16,8 +16,8 @@ The products with CSR levels run in parallel (``mpsfsi.sparse``). Given ``blocks
 the CSR levels are also smoothed in parallel: Gauss-Seidel within row blocks, Jacobi
 between them (``sparse.gauss_seidel``), instead of PyAMG's one-thread sweeps.
 
-On the 589,376-row PPE of the 822,352-particle 3D dam break a cycle took 986 ms
-through ``aspreconditioner``, 557 ms here with PyAMG's sweeps and 396 ms with two row
+On the 589,376-row PPE of the 822,352-particle 3D dam break a cycle took 795 ms
+through ``aspreconditioner``, 517 ms here with PyAMG's sweeps and 219 ms with two row
 blocks (2 threads; ``python benchmarks/fluid_step.py --large``).
 """
 from __future__ import annotations
@@ -187,8 +187,9 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     'iterations': improve_sweeps}), None), max_coarse=max_coarse, coarse_solver=coarse_solver)``
     (with ``blocks = 1``, up to round-off), built with PyAMG's strength of connection
     and aggregation, and without PyAMG's copies of the matrix. On the 589,376-row PPE
-    of ``python benchmarks/fluid_step.py --large`` the set-up takes 6.7 s, against
-    20.7 s through PyAMG. Per level:
+    of ``python benchmarks/fluid_step.py --large`` the set-up took 6.7 s, against
+    20.7 s through PyAMG (6.2-8.1 s in six later runs, as the machine's speed varied).
+    Per level:
 
     - the near-null vector B (ones) relaxed on A B = 0 by ``improve_sweeps`` forward and
       backward Gauss-Seidel sweeps in ``blocks`` row blocks (finest level only);

@@ -6,7 +6,7 @@ whose matrices are block (BSR) matrices, does not load them.
 
 SciPy's CSR product runs on one thread. On the 2-core development machine the
 product with the 589,376-row PPE of the 822,352-particle 3D dam break
-(``python benchmarks/fluid_step.py --large``) took 169 ms through SciPy and 98 ms
+(``python benchmarks/fluid_step.py --large``) took 140 ms through SciPy and 64 ms
 through :func:`matvec` (2 threads).
 """
 from __future__ import annotations
