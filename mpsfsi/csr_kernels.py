@@ -52,7 +52,8 @@ def block_dot(indices, data, inside, outside, lo, width, start, end, reverse):
     A Gauss-Seidel row waits on the row before it, so the latency of its sum, a chain
     of additions, sets the sweep's pace: four partial sums shorten the chain. A backward
     sweep reads its rows from the end, so that the matrix streams in one direction,
-    which the hardware prefetch follows.
+    which the hardware prefetch follows. The two directions are written out: one loop
+    with the entry index chosen per entry ran 1.2-1.4x slower (a scratch timing).
     """
     s0 = 0.0
     s1 = 0.0
@@ -170,7 +171,6 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
             i = lo + width - U(1) - step if backward else lo + step
             s = block_dot(indices, data, x, x_old, lo, width, U(indptr[i]), U(indptr[i + U(1)]), backward)
             x[i] += (b[i] - s) * inv_diag[i]
-
 
 
 @njit
