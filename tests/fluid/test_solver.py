@@ -484,3 +484,34 @@ def test_a_wall_that_the_water_left_carries_no_pressure():
     p = solver.ppe_pressure
     assert p[parts.kind == FLUID].max() > 0.5 * RHO_G * depth
     np.testing.assert_array_equal(p[parts.indices(MOVING)], 0.0)
+
+
+def test_the_lists_shared_with_the_collisions_change_nothing(monkeypatch):
+    """The collisions read the pair lists within re_grad + COLLISION_MARGIN l0 and the number
+    density and operators reuse them; a pair beyond re_grad weighs 0 in their sums, so the
+    run is bitwise the one that restricts the lists again after every collision (margin 0)."""
+    l0 = 0.02
+    tank = ((0.0, 0.0), (0.8, 0.5))
+    parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (0.2, 0.4), l0, tank=tank))
+    fluid = parts.kind == FLUID
+    parts.v[fluid] = np.random.default_rng(0).normal(0.0, 3.0, (fluid.sum(), 2))   # stirred: particles collide
+    kicks = []
+    collision = ok.collision
+
+    def counted(*args):
+        collision(*args)
+        kicks.append(np.abs(args[-1][args[4]]).max())
+
+    monkeypatch.setattr(ok, "collision", counted)
+
+    def run(margin):
+        monkeypatch.setattr(MPSSolver, "COLLISION_MARGIN", margin)
+        solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, re_lap=3.1, gradient="pmin"))
+        for _ in range(20):
+            solver.step()
+        return solver.particles
+
+    shared, again = run(MPSSolver.COLLISION_MARGIN), run(0.0)
+    for name in ("x", "v", "p"):
+        assert np.array_equal(getattr(shared, name), getattr(again, name)), name
+    assert sum(k > 0 for k in kicks[:20]) >= 5         # collisions in at least 5 of the 20 steps
