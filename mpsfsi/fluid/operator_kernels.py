@@ -42,7 +42,6 @@ def set_row3(a, i, v0, v1, v2):
         a[i, 2] = v2
 
 
-
 @njit_inline
 def list_weights(x, nbr, cnt, i, re, r2, w):
     """r_ij^2 (m2) and W(r_ij) (Eq 3) over particle i's list, into r2[s] and w[s], s < cnt[i]

@@ -13,7 +13,8 @@ from .._jit import U, njit, prange
 
 @njit
 def add_scaled(y, rows, w, c, a):
-    """y_i += c w_i + a for every i in ``rows`` (a kick or a drift of Eq 4's corrector).
+    """y_i += c w_i + a for every i in ``rows`` (a kick or a drift of the predictor, the
+    collisions or the corrector of Eq 4).
 
     Parameters
     ----------
