@@ -39,7 +39,7 @@ def ppe_3d():
 
 def kernels(A, b, blocks):
     """The timed calls on A (its rows split at the diagonal) and b."""
-    mid, inv_diag = sparse.split_rows(A), sparse.inverse_diagonal(A)
+    mid, inv_diag = sparse.split_rows(A)
     x, r, scratch = np.zeros_like(b), np.empty_like(b), np.empty_like(b)
 
     def sweep_and_residual():

@@ -56,8 +56,8 @@ class _Level:
         if self.blocks is None:
             self.pre, self.post = pre, post
         else:
-            self.mid = sparse.split_rows(A) if A.nnz <= self.FUSED_MAX_NNZ else None
-            self.inv_diag = sparse.inverse_diagonal(A)
+            mid, self.inv_diag = sparse.split_rows(A)
+            self.mid = mid if A.nnz <= self.FUSED_MAX_NNZ else None
             self.scratch = np.empty(A.shape[0])
 
     def presmooth(self, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,6 +102,16 @@ class VCycle:
         self.ml, self.blocks = ml, blocks
         self.levels = [_Level(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother,
                               lv.postsmoother, blocks) for lv in ml.levels[:-1]]
+        self._permuted = None       # (rows, P[rows], its transpose) of the last operator() call
+
+    def _permuted_transfer(self, rows: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """The finest level's P with its rows permuted by ``rows``, and its transpose, kept
+        for the next call with the same permutation (a solver's particles keep their
+        order between re-sorts)."""
+        if self._permuted is None or not np.array_equal(self._permuted[0], rows):
+            P = self.levels[0].P[rows]
+            self._permuted = (rows.copy(), P, P.T.tocsr())
+        return self._permuted[1:]
 
     def operator(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> spla.LinearOperator:
         """The cycle as a LinearOperator.
@@ -138,10 +148,7 @@ class VCycle:
             return spla.LinearOperator(coarsest.shape, matvec=direct, dtype=coarsest.dtype)
         if A is not None:
             finest = self.ml.levels[0]
-            P, R = levels[0].P, levels[0].R
-            if rows is not None:
-                P = P[rows]
-                R = P.T.tocsr()
+            P, R = (levels[0].P, levels[0].R) if rows is None else self._permuted_transfer(np.asarray(rows))
             levels[0] = _Level(A, P, R, finest.presmoother, finest.postsmoother, self.blocks)
 
         def cycle(depth: int, b: np.ndarray) -> np.ndarray:

@@ -173,27 +173,58 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
             x[i] += (b[i] - s) * inv_diag[i]
 
 
-@njit
-def split_rows(indptr, indices, data, mid):
-    """Reorder each row's entries in place, columns j <= i first and j > i after (the matrix is unchanged).
+@njit_inline
+def _partition(indices, data, first, last, i):
+    """Swap a row's entries first <= e < last so that those with column j <= i come first."""
+    a, b = first, last - U(1)
+    while True:
+        while a <= b and U(indices[a]) <= i:
+            a += U(1)
+        while a <= b and U(indices[b]) > i:
+            b -= U(1)
+        if a >= b:
+            return
+        indices[a], indices[b] = indices[b], indices[a]
+        data[a], data[b] = data[b], data[a]
+        a += U(1)
+        b -= U(1)
 
-    mid[i] (shape (m,), out) is the first entry of row i with j > i. A row already in
-    that order (a sorted row, or the PPE's, diagonal first) is only read.
+
+@njit
+def split_rows(indptr, indices, data, mid, inv_diag):
+    """Reorder each row's entries in place, columns j <= i first and j > i after (the matrix is
+    unchanged), and take its inverse diagonal.
+
+    mid[i] (shape (m,), out) is the first entry of row i with j > i; inv_diag[i] (shape (m,),
+    out) is 1 / a_ii, the sum of the row's entries in column i (inf where none). A row
+    already in that order (a sorted row, or the PPE's, diagonal first) is only read: its
+    entries j <= i are counted and checked to come first, in integer loops that
+    vectorise, and a single diagonal entry in first place is read directly.
     """
     for i in prange(len(mid)):
-        a, b = indptr[i], indptr[i + 1] - 1
-        while True:
-            while a <= b and indices[a] <= i:
-                a += 1
-            while a <= b and indices[b] > i:
-                b -= 1
-            if a >= b:
-                break
-            indices[a], indices[b] = indices[b], indices[a]
-            data[a], data[b] = data[b], data[a]
-            a += 1
-            b -= 1
-        mid[i] = a
+        first, last, iu = U(indptr[i]), U(indptr[i + 1]), U(i)
+        low = U(0)
+        diagonals = U(0)
+        for e in range(first, last):
+            if U(indices[e]) <= iu:
+                low += U(1)
+            if U(indices[e]) == iu:
+                diagonals += U(1)
+        late = U(0)
+        for e in range(first, first + low):
+            if U(indices[e]) > iu:
+                late += U(1)
+        if late > U(0):
+            _partition(indices, data, first, last, iu)
+        if diagonals == U(1) and U(indices[first]) == iu:
+            d = data[first]
+        else:
+            d = 0.0
+            for e in range(first, first + low):
+                if U(indices[e]) == iu:
+                    d += data[e]
+        mid[i] = first + low
+        inv_diag[i] = 1.0 / d if d != 0.0 else np.inf
 
 
 @njit

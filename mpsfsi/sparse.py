@@ -168,8 +168,9 @@ def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, blocks: 
     _kernels().gauss_seidel(A.indptr, A.indices, A.data, inv_diag, x, b, blocks, backward, scratch)
 
 
-def split_rows(A) -> np.ndarray:
-    """Reorder the entries of each row of a CSR A in place, columns j <= i first (``csr_kernels.split_rows``).
+def split_rows(A) -> tuple[np.ndarray, np.ndarray]:
+    """Reorder the entries of each row of a CSR A in place, columns j <= i first, and take
+    its inverse diagonal, in one pass (``csr_kernels.split_rows``).
 
     A is the same matrix after it, with unsorted indices.
 
@@ -181,11 +182,13 @@ def split_rows(A) -> np.ndarray:
     -------
     mid : ndarray, shape (m,), int64
         The first entry of row i with column j > i.
+    inv_diag : ndarray, shape (m,)
+        1 / a_ii, as :func:`inverse_diagonal`.
     """
-    mid = np.empty(A.shape[0], np.int64)
-    _kernels().split_rows(A.indptr, A.indices, A.data, mid)
+    mid, inv_diag = np.empty(A.shape[0], np.int64), np.empty(A.shape[0])
+    _kernels().split_rows(A.indptr, A.indices, A.data, mid, inv_diag)
     A.has_sorted_indices = False
-    return mid
+    return mid, inv_diag
 
 
 def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarray, blocks: int,
@@ -198,7 +201,7 @@ def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarr
     mid : ndarray, shape (m,)
         From :func:`split_rows`.
     inv_diag : ndarray, shape (m,)
-        :func:`inverse_diagonal` of A.
+        From :func:`split_rows`.
     b : ndarray, shape (m,)
     blocks : int
     x, r : ndarray, shape (m,), out

@@ -78,6 +78,24 @@ def test_a_permuted_and_changed_matrix_is_smoothed_on_its_own_rows(size):
     assert r @ z > 0
 
 
+def test_each_new_permutation_replaces_the_kept_one():
+    """The cycle keeps the permuted prolongation for the next call with the same rows (the
+    solver's particles keep their order between re-sorts) and takes a new one with new rows."""
+    A = pyamg.gallery.poisson((30, 30), format="csr")
+    rng = np.random.default_rng(4)
+    first, second = rng.permutation(A.shape[0]), rng.permutation(A.shape[0])
+    r = rng.standard_normal(A.shape[0])
+    jacobi = ("jacobi", {"omega": 0.6, "withrho": False})
+    cycle = VCycle(pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", presmoother=jacobi,
+                                                     postsmoother=jacobi))
+    for rows in (first, second, first.copy()):
+        original = np.empty_like(r)
+        original[rows] = r
+        z = cycle.operator(A[rows][:, rows].tocsr(), rows).matvec(r)
+        reference = cycle.operator().matvec(original)[rows]
+        assert np.linalg.norm(z - reference) <= 1e-12 * np.linalg.norm(reference)
+
+
 def test_a_permutation_without_its_matrix_is_refused():
     A = pyamg.gallery.poisson((20, 20), format="csr")
     cycle = VCycle(pyamg.smoothed_aggregation_solver(A))

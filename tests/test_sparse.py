@@ -114,13 +114,14 @@ def test_split_rows_reorders_without_changing_the_matrix():
         S.indices[seg], S.data[seg] = S.indices[seg][order], S.data[seg][order]
     S.has_sorted_indices = False
     before = S.toarray()
-    mid = sparse.split_rows(S)
+    mid, inv_diag = sparse.split_rows(S)
     assert np.array_equal(S.toarray(), before) and not S.has_sorted_indices
+    assert np.array_equal(inv_diag, 1 / S.diagonal())
     rows = np.repeat(np.arange(S.shape[0]), np.diff(S.indptr))
     upper = np.arange(S.nnz) >= np.repeat(mid, np.diff(S.indptr))
     assert np.array_equal(upper, S.indices > rows)
     again = S.indices.copy()
-    assert np.array_equal(sparse.split_rows(S), mid) and np.array_equal(S.indices, again)   # only read
+    assert np.array_equal(sparse.split_rows(S)[0], mid) and np.array_equal(S.indices, again)   # only read
 
 
 @pytest.mark.parametrize("blocks", [1, 2, 3, 7])
@@ -129,7 +130,7 @@ def test_the_sweep_from_zero_is_the_sweep_and_its_residual(blocks):
     b = np.random.default_rng(7).standard_normal(S.shape[0])
     x_ref = sweep(S, np.zeros_like(b), b, blocks, backward=False)
     r_ref = b - S @ x_ref
-    mid = sparse.split_rows(S)
+    mid, _ = sparse.split_rows(S)
     x, r = np.empty_like(b), np.empty_like(b)
     sparse.gauss_seidel_from_zero(S, mid, 1 / S.diagonal(), b, blocks, x, r)
     # the same sums in another order: round-off of the row sums of |a_ij x_j|
