@@ -32,7 +32,7 @@ def jacobian(solver: MPSSolver, fluid: np.ndarray, dt: float) -> np.ndarray:
     n = len(fluid) * dim
 
     def step(d):
-        s = copy.deepcopy(solver, {id(solver._blas): solver._blas})     # the BLAS thread control is shared
+        s = copy.deepcopy(solver)
         rows = np.argsort(s._order)[fluid]          # internal rows of the fluid particles
         s._x[rows] += d[:n].reshape(-1, dim) * l0
         s._v[rows] += d[n:].reshape(-1, dim) * l0 / dt

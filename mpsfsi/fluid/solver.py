@@ -63,10 +63,17 @@ def _one_blas_thread(method):
     """
     @functools.wraps(method)
     def limited(self, *args, **kwargs):
-        with self._blas.limit(limits=1, user_api="blas"):
+        with _blas_libraries().limit(limits=1, user_api="blas"):
             return method(self, *args, **kwargs)
 
     return limited
+
+
+@functools.cache
+def _blas_libraries() -> ThreadpoolController:
+    """The thread pools of the loaded libraries, found once (the first solver's step), shared
+    by every solver so that a solver holds nothing that cannot be copied."""
+    return ThreadpoolController()
 
 
 class MPSSolver:
@@ -155,7 +162,6 @@ class MPSSolver:
         self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
                                   ppe.amg_strength(self.lap.n0))
         self._index_kinds()
-        self._blas = ThreadpoolController()
 
     # --- state in the caller's order -------------------------------------------
 

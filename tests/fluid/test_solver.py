@@ -342,6 +342,26 @@ def test_the_step_runs_blas_on_one_thread(monkeypatch):
         assert blas_threads() == before
 
 
+def test_a_copied_solver_steps_as_the_original():
+    """A solver copied mid-run (to branch a run in a notebook) steps bitwise as the original,
+    its PPE large enough for a factorised coarse AMG level."""
+    import copy
+
+    from mpsfsi.fluid import ppe
+
+    l0 = 0.01
+    solver = MPSSolver(tank_with_water(2, l0, 0.4, 0.3, 0.4), MPSParams(l0=l0, dim=2))
+    for _ in range(2):
+        solver.step()
+    assert len(solver.ppe_rows) > ppe.MAX_COARSE
+    twin = copy.deepcopy(solver)
+    for _ in range(3):
+        solver.step()
+        twin.step()
+    np.testing.assert_array_equal(twin.particles.x, solver.particles.x)
+    np.testing.assert_array_equal(twin.particles.p, solver.particles.p)
+
+
 def test_moving_boundary_particles():
     l0 = 0.02
     parts = tank_with_water(2, l0, 0.2, 0.1, 0.2)
