@@ -1,5 +1,9 @@
 """2D dam break: wall time per simulated second, and accuracy against Koshizuka & Oka (prints, asserts nothing).
 
+Both time the fluid of the ``dambreak`` case (``cases.dambreak.FLUID``: the Laplacian
+radius 3.1 l0 and the p_j - p_min gradient, with which the column runs to its end;
+with the paper's 4.01 l0 and Eq 4 as printed it blows up near the free surface).
+
 Speed (default): Koshizuka & Oka's column scaled to L = 1 m: water 1 m x 2 m in a
 tank 4 m long, l0 = 0.01 m (20,000 fluid particles). Runs ``--t-end`` seconds of
 physical time (default 0.05 s), ``--repeat`` times from the start, and extrapolates
@@ -14,9 +18,10 @@ experiment's times, with no time shift, and the wall time.
 
     python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2] [--repeat 3]
     python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
-    python benchmarks/dambreak_2d.py --accuracy 40 --set re_lap=3.1 --set gradient=pmin
+    python benchmarks/dambreak_2d.py --t-end 0.05 --set re_lap=4.01 --set gradient=paper
 
-``--set NAME=VALUE`` replaces any other ``MPSParams`` field (numbers, strings, True/False).
+``--set NAME=VALUE`` replaces an ``MPSParams`` field of that fluid or any other (numbers,
+strings, True/False).
 """
 import argparse
 import math
@@ -25,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cases.dambreak import FLUID
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe, surge_front
 
 EXPERIMENT = str(Path(__file__).parents[1] / "cases" / "data" / "koshizuka_oka1996_exp_front_pysph.csv")
@@ -34,7 +40,7 @@ def dam_break(L: float, l0: float, courant: float, overrides: dict) -> MPSSolver
     """Column L x 2L at the left of a tank 4L long and 3L high (inner box)."""
     tank = ((0.0, 0.0), (4 * L, 3 * L))
     parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (L, 2 * L), l0, tank=tank))
-    return MPSSolver(parts, MPSParams(l0=l0, dim=2, courant=courant, **overrides))
+    return MPSSolver(parts, MPSParams(l0=l0, dim=2, **{**FLUID, "courant": courant, **overrides}))
 
 
 def parse_overrides(pairs) -> dict:
@@ -102,7 +108,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=0.05, help="physical time to run, s")
     ap.add_argument("--l0", type=float, default=0.01, help="particle spacing, m")
-    ap.add_argument("--courant", type=float, default=MPSParams(l0=1.0).courant, help="Courant number of Eq 20")
+    ap.add_argument("--courant", type=float, default=FLUID["courant"], help="Courant number of Eq 20")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs (speed): their median is reported")
     ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
     ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")

@@ -19,9 +19,11 @@ from mpsfsi.scene import FluidBlock, FrontProbe, Fluid, Scene, Tank
 DATA = Path(__file__).parent / "data"
 G = 9.81
 
-_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, courant=0.2, dt_max=1e-3,
-             ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin", wall_pressure="ppe", shifting=0.0,
-             wall_friction="viscous")
+FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin",
+             wall_pressure="ppe", shifting=0.0, wall_friction="viscous")
+"""The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
+times the same fluid."""
+_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, **FLUID)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.146 / 40),
@@ -42,10 +44,7 @@ def scene(p: dict) -> Scene:
     dim, L, l0 = p["dim"], p["L"], p["l0"]
     width = round(p["width"] / l0) * l0
     lo = (0.0, 0.0, 0.0)[:dim]
-    params = MPSParams(l0=l0, dim=dim, courant=p["courant"], dt_max=p["dt_max"], ppe_solver=p["ppe_solver"],
-                       ppe_tol=p["ppe_tol"], re_lap=p["re_lap"], gradient=p["gradient"],
-                       wall_pressure=p["wall_pressure"], shifting=p["shifting"],
-                       wall_friction=p["wall_friction"])
+    params = MPSParams(l0=l0, dim=dim, **{name: p[name] for name in FLUID})
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
     fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank)
     return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],
