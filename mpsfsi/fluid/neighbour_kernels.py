@@ -151,14 +151,15 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
         Cells searched on each side; the cell size times ``reach`` must be >= radius.
     radius : float, m
     nbr : ndarray, shape (n, capacity), int32, out
-        ``nbr[i, :cnt[i]]`` are the neighbours of i, in cell order.
+        ``nbr[i, :cnt[i]]`` are the neighbours of i, in cell order; capacity >= 1.
     cnt : ndarray, shape (n,), int32, out
-        Number of neighbours (the true number, also when it exceeds the capacity).
+        Number of neighbours (the true number, also when the list overflowed).
 
     Returns
     -------
     overflow : int
-        Number of particles whose neighbours did not fit; 0 if all fit.
+        Number of particles whose neighbours did not fit with a slot to spare (the
+        kernel writes every candidate into the slot after the list); 0 if all fit.
     """
     n = x.shape[0]
     cap = nbr.shape[1]
@@ -169,21 +170,27 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
         cz = c % dims[2]
         cy = (c // dims[2]) % dims[1]
         cx = c // (dims[1] * dims[2])
-        k = 0
+        # the searched cells along the last axis (z, or y in 2D) are consecutive in the
+        # cell index: their particles are one run of sorted_idx
+        if dims[2] > 1:
+            mid_lo, mid_hi, run_c, run_n = max(cy - reach, 0), min(cy + reach + 1, dims[1]), cz, dims[2]
+        else:
+            mid_lo, mid_hi, run_c, run_n = 0, 1, cy, dims[1]
+        lo, hi = max(run_c - reach, 0), min(run_c + reach + 1, run_n)
+        y0, y1, y2 = row3(x, i)
+        k = U(0)
         for ax in range(max(cx - reach, 0), min(cx + reach + 1, dims[0])):
-            for ay in range(max(cy - reach, 0), min(cy + reach + 1, dims[1])):
-                for az in range(max(cz - reach, 0), min(cz + reach + 1, dims[2])):
-                    cc = (ax * dims[1] + ay) * dims[2] + az
-                    for s in range(U(cell_start[cc]), U(cell_start[cc + 1])):
-                        j = U(sorted_idx[s])
-                        if j == U(i):
-                            continue
-                        if dist2(x, U(i), j) < r2:
-                            if k < cap:
-                                nbr[i, k] = j
-                            k += 1
+            for ay in range(mid_lo, mid_hi):
+                base = (ax * dims[1] + ay) * dims[2]
+                for s in range(U(cell_start[base + lo]), U(cell_start[base + hi])):
+                    j = U(sorted_idx[s])
+                    t0, t1, t2 = row3(x, j)
+                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                    # every candidate is written and kept if near: no branch to mispredict
+                    nbr[i, min(k, U(cap - 1))] = j
+                    k += U(t0 * t0 + t1 * t1 + t2 * t2 < r2) & U(j != U(i))
         cnt[i] = k
-        if k > cap:
+        if k >= U(cap):                 # the last slot took the candidates after a full list
             overflow += 1
     return overflow
 
@@ -199,12 +206,13 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
         Neighbour lists of a larger radius (see :func:`build_neighbours`).
     radius : float, m
     out_nbr : ndarray, shape (n, capacity), int32, out
+        Capacity >= 1.
     out_cnt : ndarray, shape (n,), int32, out
 
     Returns
     -------
     overflow : int
-        Number of particles whose sub-list did not fit; 0 if all fit.
+        Number of particles whose sub-list did not fit with a slot to spare; 0 if all fit.
     """
     n = x.shape[0]
     cap = out_nbr.shape[1]
@@ -215,14 +223,12 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
         lo, hi = chunk(c, n)
         for i in range(lo, hi):
             list_distances2(x, nbr, cnt, i, d2)
-            k = 0
+            k = U(0)
             for s in range(U(cnt[i])):
-                if d2[s] < r2:
-                    if k < cap:
-                        out_nbr[i, k] = nbr[i, s]
-                    k += 1
+                out_nbr[i, min(k, U(cap - 1))] = nbr[i, s]       # as in build_neighbours: no branch
+                k += U(d2[s] < r2)
             out_cnt[i] = k
-            if k > cap:
+            if k >= U(cap):
                 overflow += 1
     return overflow
 

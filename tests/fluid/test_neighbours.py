@@ -68,6 +68,19 @@ def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
     assert nl.builds == 2
 
 
+def test_a_list_that_fills_its_capacity_exactly_is_complete():
+    """A point whose neighbours fill the first capacity (8) exactly, with more candidates
+    in its cells after them: the lists and the restricted lists are still complete."""
+    ring = 0.1 * np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
+    far = [[0.5, 0.75], [0.75, 0.5], [0.7, 0.7], [0.34, 0.34]]           # in the searched cells, out of reach
+    x = np.concatenate([[[0.5, 0.5]], 0.5 + ring, far])
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.15)
+    nl.build(x)
+    assert nl.cnt[0] == 8 and listed(nl) == brute_force(x, 0.15)
+    sub, cnt = nl.restrict(x, 0.12)
+    assert cnt[0] == 8 and [set(sub[i, :cnt[i]]) for i in range(len(x))] == brute_force(x, 0.12)
+
+
 def test_particles_outside_the_grid_are_still_found():
     x = np.array([[-0.5, 0.5], [-0.45, 0.5], [1.2, 1.3], [0.5, 0.5]])
     nl = NeighbourList(np.zeros(2), np.ones(2), 0.1)
