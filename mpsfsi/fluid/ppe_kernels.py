@@ -56,13 +56,13 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
         first, last = chunk(c, len(rows))
         for k in range(first, last):
             i = U(rows[k])
-            entries = 1
+            entries = U(1)
             if not surface[i]:
                 list_distances2(x, nbr, cnt, i, d2)
                 for s in range(U(cnt[i])):
                     j = U(nbr[i, s])
-                    if row_of[j] >= 0 and not surface[j]:
-                        entries += d2[s] < re2      # fill_matrix's test
+                    # fill_matrix's test, without a branch
+                    entries += U(row_of[j] >= 0) & U(not surface[j]) & U(d2[s] < re2)
             counts[k] = entries
 
 
