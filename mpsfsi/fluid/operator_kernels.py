@@ -155,24 +155,23 @@ def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
     coef : float
     out : ndarray, shape (n,), 1/s, out
     """
-    dim = x.shape[1]
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        acc = 0.0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            if not member[j]:
-                continue
-            r2 = 0.0
-            dot = 0.0
-            for d in range(dim):
-                t = x[j, d] - x[i, d]
-                r2 += t * t
-                dot += (u[j, d] - u[i, d]) * t
-            w = weight(np.sqrt(r2), re)
-            if w > 0.0:
-                acc += dot / r2 * w
-        out[i] = coef * acc
+    for c in prange(CHUNKS):
+        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_weights(x, nbr, cnt, i, re, r2, w)
+            y0, y1, y2 = row3(x, i)
+            v0, v1, v2 = row3(u, i)
+            acc = 0.0
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
+                if member[j] and w[s] > 0.0:
+                    t0, t1, t2 = row3(x, j)
+                    q0, q1, q2 = row3(u, j)
+                    dot = (q0 - v0) * (t0 - y0) + (q1 - v1) * (t1 - y1) + (q2 - v2) * (t2 - y2)
+                    acc += dot / r2[s] * w[s]
+            out[i] = coef * acc
 
 
 GRADIENT_MODES = {"paper": 0, "pmin": 1, "corrected": 2}
@@ -243,37 +242,39 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
     out : ndarray, shape (n, D), Pa/m, out
     """
     dim = x.shape[1]
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        base = -p[i] if mode == 0 else p[i]
-        if mode == 1:
+    re2 = re * re
+    for c in prange(CHUNKS):
+        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        moment = np.empty((dim, dim))
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_weights(x, nbr, cnt, i, re, r2, w)
+            base = -p[i] if mode == 0 else p[i]
+            if mode == 1:
+                for s in range(U(cnt[i])):
+                    j = U(nbr[i, s])
+                    if r2[s] < re2 and p[j] < base:
+                        base = p[j]
+            y0, y1, y2 = row3(x, i)
+            g0 = g1 = g2 = 0.0
             for s in range(U(cnt[i])):
-                j = U(nbr[i, s])
-                if dist2(x, i, j) < re * re and p[j] < base:
-                    base = p[j]
-        y0, y1, y2 = row3(x, i)
-        g0 = g1 = g2 = 0.0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            t0, t1, t2 = row3(x, j)
-            t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-            r2 = t0 * t0 + t1 * t1 + t2 * t2
-            w = weight(np.sqrt(r2), re)
-            if w > 0.0:
-                f = coef * (p[j] - base) / r2 * w
-                g0, g1, g2 = g0 + f * t0, g1 + f * t1, g2 + f * t2
-        set_row3(out, i, g0, g1, g2)
-        if mode == 2:
-            c = np.zeros((dim, dim))
-            for s in range(U(cnt[i])):
-                j = U(nbr[i, s])
-                r2 = dist2(x, i, j)
-                w = weight(np.sqrt(r2), re)
-                if w > 0.0:
-                    for d in range(dim):
-                        for e in range(dim):
-                            c[d, e] += coef * w * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e]) / r2
-            _solve_small(c, out[i], dim)
+                if w[s] > 0.0:
+                    j = U(nbr[i, s])
+                    t0, t1, t2 = row3(x, j)
+                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                    f = coef * (p[j] - base) / r2[s] * w[s]
+                    g0, g1, g2 = g0 + f * t0, g1 + f * t1, g2 + f * t2
+            set_row3(out, i, g0, g1, g2)
+            if mode == 2:
+                moment[:] = 0.0
+                for s in range(U(cnt[i])):
+                    if w[s] > 0.0:
+                        j = U(nbr[i, s])
+                        for d in range(dim):
+                            for e in range(dim):
+                                moment[d, e] += coef * w[s] * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e]) / r2[s]
+                _solve_small(moment, out[i], dim)
 
 
 @njit
