@@ -78,25 +78,30 @@ def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_o
     fw_out : ndarray, shape (n, D), out
         The part of F_i from the neighbours that are not fluid.
     """
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        y0, y1, y2 = row3(x, i)
-        ni = f0 = f1 = f2 = w0 = w1 = w2 = 0.0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            t0, t1, t2 = row3(x, j)
-            t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-            r = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-            w = weight(r, re)
-            if w > 0.0:
-                ni += w
-                c = coef / r * w
-                f0, f1, f2 = f0 + c * t0, f1 + c * t1, f2 + c * t2
-                if not fluid[j]:
-                    w0, w1, w2 = w0 + c * t0, w1 + c * t1, w2 + c * t2
-        n_out[i] = ni
-        set_row3(f_out, i, f0, f1, f2)
-        set_row3(fw_out, i, w0, w1, w2)
+    for c in prange(CHUNKS):
+        w, cw = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_distances2(x, nbr, cnt, i, w)
+            for s in range(U(cnt[i])):             # vectorised: W and coef W / r of each pair
+                r = np.sqrt(w[s])
+                w[s] = weight(r, re)
+                cw[s] = coef / r * w[s]
+            y0, y1, y2 = row3(x, i)
+            ni = f0 = f1 = f2 = w0 = w1 = w2 = 0.0
+            for s in range(U(cnt[i])):
+                if w[s] > 0.0:
+                    j = U(nbr[i, s])
+                    t0, t1, t2 = row3(x, j)
+                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                    ni += w[s]
+                    f0, f1, f2 = f0 + cw[s] * t0, f1 + cw[s] * t1, f2 + cw[s] * t2
+                    if not fluid[j]:
+                        w0, w1, w2 = w0 + cw[s] * t0, w1 + cw[s] * t1, w2 + cw[s] * t2
+            n_out[i] = ni
+            set_row3(f_out, i, f0, f1, f2)
+            set_row3(fw_out, i, w0, w1, w2)
 
 
 @njit
