@@ -303,25 +303,27 @@ def shift(x, nbr, cnt, rows, re, coef, normal_limit, out):
         |F| above which the component along F is removed.
     out : ndarray, shape (n, D), 1/m, out
     """
-    dim = x.shape[1]
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        g = np.zeros(dim)
-        f = np.zeros(dim)
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            r2 = dist2(x, i, j)
-            r = np.sqrt(r2)
-            w = weight(r, re)
-            if w > 0.0:
-                for d in range(dim):
-                    g[d] += 2.0 * coef * (x[j, d] - x[i, d]) / r2 * w
-                    f[d] += coef * (x[j, d] - x[i, d]) / r * w
-        f_norm = np.sqrt(np.sum(f * f))
-        if f_norm > normal_limit:
-            g -= (np.sum(g * f) / f_norm ** 2) * f
-        for d in range(dim):
-            out[i, d] = g[d]
+    for c in prange(CHUNKS):
+        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_weights(x, nbr, cnt, i, re, r2, w)
+            y0, y1, y2 = row3(x, i)
+            g0 = g1 = g2 = f0 = f1 = f2 = 0.0
+            for s in range(U(cnt[i])):
+                if w[s] > 0.0:
+                    t0, t1, t2 = row3(x, U(nbr[i, s]))
+                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                    r = np.sqrt(r2[s])
+                    g0, g1, g2 = (g0 + 2.0 * coef * t0 / r2[s] * w[s], g1 + 2.0 * coef * t1 / r2[s] * w[s],
+                                  g2 + 2.0 * coef * t2 / r2[s] * w[s])
+                    f0, f1, f2 = f0 + coef * t0 / r * w[s], f1 + coef * t1 / r * w[s], f2 + coef * t2 / r * w[s]
+            f_norm = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+            if f_norm > normal_limit:
+                along = (g0 * f0 + g1 * f1 + g2 * f2) / f_norm ** 2
+                g0, g1, g2 = g0 - along * f0, g1 - along * f1, g2 - along * f2
+            set_row3(out, i, g0, g1, g2)
 
 
 @njit
@@ -413,25 +415,27 @@ def collision(x, v, nbr, cnt, rows, fluid, distance, wall_distance, restitution,
         Coefficient e in [0, 1].
     out : ndarray, shape (n, D), m/s, out
     """
-    dim = x.shape[1]
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        for d in range(dim):
-            out[i, d] = 0.0
-        for s in range(U(cnt[i])):
-            j = U(nbr[i, s])
-            r2 = dist2(x, i, j)
-            contact = distance if fluid[j] else wall_distance
-            if r2 >= contact * contact:     # most of the list: no velocity read
-                continue
-            vn = 0.0
-            for d in range(dim):
-                vn += (v[i, d] - v[j, d]) * (x[j, d] - x[i, d])
-            if vn <= 0.0:
-                continue
-            f = (0.5 if fluid[j] else 1.0) * (1.0 + restitution) * vn / r2
-            for d in range(dim):
-                out[i, d] -= f * (x[j, d] - x[i, d])
+    for c in prange(CHUNKS):
+        r2 = np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_distances2(x, nbr, cnt, i, r2)
+            y0, y1, y2 = row3(x, i)
+            u0, u1, u2 = row3(v, i)
+            a0 = a1 = a2 = 0.0
+            for s in range(U(cnt[i])):
+                j = U(nbr[i, s])
+                contact = distance if fluid[j] else wall_distance
+                if r2[s] < contact * contact:       # a few pairs of the list: only they read velocities
+                    t0, t1, t2 = row3(x, j)
+                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                    q0, q1, q2 = row3(v, j)
+                    vn = (u0 - q0) * t0 + (u1 - q1) * t1 + (u2 - q2) * t2
+                    if vn > 0.0:
+                        f = (0.5 if fluid[j] else 1.0) * (1.0 + restitution) * vn / r2[s]
+                        a0, a1, a2 = a0 - f * t0, a1 - f * t1, a2 - f * t2
+            set_row3(out, i, a0, a1, a2)
 
 
 def _sublayer_edge(karman, b):
