@@ -11,13 +11,18 @@ through :func:`matvec` (2 threads).
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 
+@functools.cache
 def _kernels():
-    from . import csr_kernels        # Numba on first use (see the module docstring)
+    """The ``csr_kernels`` module, imported (with Numba) at the first call: see the module
+    docstring. Cached, as the Krylov solves call it at every product."""
+    from . import csr_kernels
     return csr_kernels
 
 
