@@ -72,8 +72,12 @@ class CSRBuffers:
 
 
 def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: float,
-             diag_surface: float, buffers: CSRBuffers | None = None) -> sp.csr_matrix:
-    """PPE matrix as CSR (two Numba passes: count, then fill).
+             diag_surface: float, u=None, fluid=None, rho_dt: float = 0.0, wall_u=None,
+             buffers: CSRBuffers | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
+    """PPE matrix as CSR, and the ghost (Neumann) mirrors' part of its right-hand side.
+
+    Two Numba passes: count, then fill, which also sums the mirrors (see
+    ``ppe_kernels.fill_matrix``).
 
     Parameters
     ----------
@@ -92,6 +96,14 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     shift : float, 1/m2
         Diagonal shift of the rows off the surface.
     diag_surface : float, 1/m2
+    u : ndarray, shape (n, D), m/s, optional
+        Predicted velocities u* (prescribed ones for walls); default 0.
+    fluid : ndarray, shape (n,), bool, optional
+        Fluid flags; default none (every row a wall row).
+    rho_dt : float, kg/m3/s
+        rho / dt.
+    wall_u : ndarray, shape (D,), m/s, optional
+        Velocity whose head gives the wall rows' mirrors (default 0: p_j = p_i).
     buffers : CSRBuffers, optional
         Storage to assemble into (default: fresh arrays).
 
@@ -99,49 +111,25 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     -------
     A : scipy.sparse.csr_matrix, shape (m, m), 1/m2
         Symmetric positive definite.
+    mirrors : ndarray, shape (m,), Pa/m2
+        The ghost mirrors' part of the PPE right-hand side, one entry per row.
     """
-    m = len(rows)
+    m, dim = len(rows), x.shape[1]
+    u = np.zeros_like(x) if u is None else u
+    fluid = np.zeros(len(x), np.bool_) if fluid is None else fluid
+    wall_u = np.zeros(dim) if wall_u is None else np.asarray(wall_u, dtype=float)
     counts = np.empty(m, np.int64)
     pk.count_entries(x, nbr, cnt, rows, row_of, surface, re, counts)
     indptr = np.zeros(m + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
     indices, data = (buffers or CSRBuffers()).take(int(indptr[-1]))
-    if pk.fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surface, indptr, indices, data):
+    mirrors = np.empty(m)
+    if pk.fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, diag_surface, wall_u, indptr,
+                      indices, data, mirrors):
         k = int(np.flatnonzero(~np.isfinite(data[indptr[:-1]]))[0])
         raise ValueError(f"PPE matrix row {k} (particle {rows[k]}) is not finite: a particle position "
                          "is NaN or two particles coincide")
-    return sp.csr_matrix((data, indices, indptr), shape=(m, m))
-
-
-def ghost_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, u, fluid, rho_dt: float,
-              wall_u=None) -> np.ndarray:
-    """Right-hand side of the ghost (Neumann) mirrors, Pa/m2, shape (m,); see ``ppe_kernels.ghost_source``.
-
-    Parameters as in :func:`assemble`, plus the predicted velocities ``u`` (shape (n, D),
-    m/s), the fluid flags ``fluid`` (shape (n,), bool) and ``rho_dt`` = rho / dt (kg/m3/s).
-
-    Parameters
-    ----------
-    x, nbr, cnt, rows, row_of, surface, re, coef
-        See :func:`assemble`.
-    u : ndarray, shape (n, D), m/s
-        Predicted velocities u* (prescribed ones for walls).
-    fluid : ndarray, shape (n,), bool
-        Fluid flags.
-    rho_dt : float, kg/m3/s
-        rho / dt.
-    wall_u : ndarray, shape (D,), m/s, optional
-        Velocity whose head gives the wall rows' mirrors (default 0: p_j = p_i).
-
-    Returns
-    -------
-    ndarray, shape (m,), Pa/m2
-        The ghost mirrors' part of the PPE right-hand side, one entry per row.
-    """
-    out = np.empty(len(rows))
-    wall_u = np.zeros(x.shape[1]) if wall_u is None else np.asarray(wall_u, dtype=float)
-    pk.ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out)
-    return rho_dt * out
+    return sp.csr_matrix((data, indices, indptr), shape=(m, m)), rho_dt * mirrors
 
 
 def dirichlet_rhs(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, p_fixed: np.ndarray,

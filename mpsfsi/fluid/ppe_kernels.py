@@ -1,5 +1,5 @@
-"""Assembly of the PPE (Eqs 6 and 8) as CSR, in two passes (count, then fill), and the
-wall (ghost) part of its right-hand side.
+"""Assembly of the PPE (Eqs 6 and 8) as CSR, in two passes (count, then fill, which also
+sums the wall (ghost) part of its right-hand side).
 
 Row k belongs to particle ``rows[k]``, a PPE member (a fluid, wall or moving-wall
 particle). The matrix has one row per member at every step, so that its size and
@@ -18,7 +18,7 @@ Ghost neighbours j (not members) enter Eq 6 as Neumann mirrors whose pressure
 p_j = p_i + rho / dt (u*_i - u_j).(r_j - r_i) carries the projection's wall condition
 dp/dn = rho / dt (u* - u_wall).n (at rest u* = g dt: the hydrostatic p_j = p_i +
 rho g.(r_j - r_i)). Their terms c W (p_j - p_i) do not depend on the unknowns and
-go to the right-hand side (:func:`ghost_source`), so near-wall particles see a
+go to the right-hand side (:func:`fill_matrix` sums them), so near-wall particles see a
 full stencil and the matrix stays symmetric. The wall condition replaces the
 ghosts' share of the divergence of Eq 8 (see ``operator_kernels.divergence``).
 """
@@ -67,25 +67,46 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
 
 
 @njit
-def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surface, indptr, indices, data):
-    """Fill the CSR arrays whose row pointers ``indptr`` come from :func:`count_entries`.
+def fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, diag_surface, wall_u, indptr,
+                indices, data, mirrors):
+    """Fill the CSR arrays whose row pointers ``indptr`` come from :func:`count_entries`, and
+    the ghost mirrors' part of the right-hand side in the same pass over the lists.
+
+    Row k's mirror term (particle i off the free surface) is
+
+        mirrors[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i)
+
+    over its ghost neighbours j (``row_of[j] < 0``); times rho / dt it is the part
+    c W (p_j - p_i) of Eq 6 that a mirror pressure contributes, moved to the right-hand
+    side of -<lap p> (so it is added to the PPE right-hand side with the sign shown). A
+    wall row's sum is coef sum_j W(r_ij) wall_u.(r_j - r_i), the same for every wall: a
+    wall beside the ghosts of another, moving wall (a floor under a gate) must not feel
+    their relative motion. wall_u = 0 makes a wall row's mirrors p_j = p_i, wall_u = g dt
+    hydrostatic, p_j = p_i + rho g.(r_j - r_i). A surface row's term is 0.
 
     Parameters
     ----------
     x, nbr, cnt, rows, row_of, surface, re
         See :func:`count_entries`.
+    u : ndarray, shape (n, D), m/s
+        Predicted velocities u* (prescribed ones for walls).
+    fluid : ndarray, shape (n,), bool
+        Fluid particles.
     coef : float, 1/m2
         2 D / (lambda n0) of Eq 6.
     shift : float, 1/m2
         Added to the diagonal of every row off the free surface.
     diag_surface : float, 1/m2
         Diagonal of a free-surface row.
+    wall_u : ndarray, shape (D,), m/s
+        Velocity whose head gives a wall row's mirrors.
     indptr : ndarray, shape (m + 1,), int64
     indices : ndarray, shape (nnz,), int32, out
         Column indices; each row holds the diagonal first, then the columns below it
         in neighbour-list order, then those above it in reverse order (the order of
         ``mpsfsi.sparse.split_rows``, which then only reads the rows).
     data : ndarray, shape (nnz,), 1/m2, out
+    mirrors : ndarray, shape (m,), 1/s, out
 
     Returns
     -------
@@ -93,6 +114,7 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
         0, or NOT_FINITE if an entry is not finite.
     """
     re2 = re * re
+    dim = x.shape[1]
     bad = 0
     for c in prange(CHUNKS):
         r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
@@ -101,12 +123,20 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
             i = U(rows[k])
             low, high = U(indptr[k] + 1), U(indptr[k + 1] - 1)
             diag = diag_surface
+            mirror = 0.0
             if not surface[i]:
                 diag = shift
+                fluid_row = fluid[i]
                 list_weights(x, nbr, cnt, i, re, r2, w)
                 for s in range(U(cnt[i])):
+                    if r2[s] >= re2:            # count_entries' test (W may round to 0 at r = re)
+                        continue
                     j = U(nbr[i, s])
-                    if row_of[j] < 0 or r2[s] >= re2:  # count_entries' test (W may round to 0 at r = re)
+                    if row_of[j] < 0:
+                        head = 0.0
+                        for d in range(dim):
+                            head += ((u[i, d] - u[j, d]) if fluid_row else wall_u[d]) * (x[j, d] - x[i, d])
+                        mirror += w[s] * head
                         continue
                     ws = coef * w[s]
                     diag += ws
@@ -122,6 +152,7 @@ def fill_matrix(x, nbr, cnt, rows, row_of, surface, re, coef, shift, diag_surfac
                             high -= U(1)
             indices[indptr[k]] = k
             data[indptr[k]] = diag
+            mirrors[k] = coef * mirror
             if not np.isfinite(diag):
                 bad += 1
     return NOT_FINITE if bad > 0 else 0
@@ -160,50 +191,3 @@ def dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out)
                 r2 += (x[j, d] - x[i, d]) ** 2
             acc += coef * weight(np.sqrt(r2), re) * p_fixed[j]
         out[k] += acc
-
-
-@njit
-def ghost_source(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, wall_u, out):
-    """Right-hand side of the ghost mirrors: out[k] = coef sum_j W(r_ij) (u_i - u_j).(r_j - r_i).
-
-    The sum runs over the ghost neighbours j (``row_of[j] < 0``) of the rows off the
-    free surface; times rho / dt it is the part c W (p_j - p_i) of Eq 6 that
-    the mirror pressure contributes, moved to the right-hand side of -<lap p> (so it
-    is added to the PPE right-hand side with the sign shown). A wall row's sum is
-    coef sum_j W(r_ij) wall_u.(r_j - r_i), the same for every wall: a wall beside
-    the ghosts of another, moving wall (a floor under a gate) must not feel their
-    relative motion. wall_u = 0 makes a wall row's mirrors p_j = p_i, wall_u = g dt
-    hydrostatic, p_j = p_i + rho g.(r_j - r_i).
-
-    Parameters
-    ----------
-    x, nbr, cnt, rows, row_of, surface, re
-        See :func:`count_entries`.
-    u : ndarray, shape (n, D), m/s
-        Predicted velocities u* (prescribed ones for walls).
-    fluid : ndarray, shape (n,), bool
-        Fluid particles.
-    coef : float, 1/m2
-        2 D / (lambda n0) of Eq 6.
-    wall_u : ndarray, shape (D,), m/s
-        Velocity whose head gives a wall row's mirrors.
-    out : ndarray, shape (m,), 1/s, out
-    """
-    dim = x.shape[1]
-    for k in prange(len(rows)):
-        i = U(rows[k])
-        acc = 0.0
-        if not surface[i]:
-            fluid_row = fluid[i]
-            for s in range(U(cnt[i])):
-                j = U(nbr[i, s])
-                if row_of[j] >= 0:
-                    continue
-                r2 = 0.0
-                head = 0.0
-                for d in range(dim):
-                    t = x[j, d] - x[i, d]
-                    r2 += t * t
-                    head += ((u[i, d] - u[j, d]) if fluid_row else wall_u[d]) * t
-                acc += weight(np.sqrt(r2), re) * head
-        out[k] = coef * acc

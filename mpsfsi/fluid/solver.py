@@ -11,7 +11,7 @@ One step of :class:`MPSSolver`:
    value of ``params.surface_pressure``), fluid and wall
    particles unknown; in the PPE a ghost neighbour j of particle i is a Neumann mirror,
    p_j = p_i + rho / dt (u*_i - u_j) . (r_j - r_i), folded into the right-hand side
-   (``ppe_kernels.ghost_source``); the diagonal shift rho kappa / dt^2 multiplies the
+   (``ppe_kernels.fill_matrix``); the diagonal shift rho kappa / dt^2 multiplies the
    pressure, or with ``params.compressibility_form = 'increment'`` its change from the
    last step (the last pressure on the right-hand side);
 5. corrector: v = v* - dt / rho <grad p> (Eq 4), x = x* + dt (v - v*); optional particle
@@ -425,8 +425,8 @@ class MPSSolver:
         surf = ppe_surface[m]
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         shift = rho * P.compressibility / dt**2
-        A = ppe.assemble(*args, shift, coef_lap * self.lap.n0, self._csr)
-        b = ppe.ghost_rhs(*args, v, fluid, rho / dt, wall_u) - source
+        A, b = ppe.assemble(*args, shift, coef_lap * self.lap.n0, v, fluid, rho / dt, wall_u, self._csr)
+        b -= source
         if P.compressibility_form == "increment":
             b[~surf] += shift * self._p_ppe[m[~surf]]
         p_fixed = np.zeros(len(x))

@@ -23,7 +23,7 @@ def system(dim, shift=1e-3, seed=0, hi=None):
     surface = x[:, 1] >= hi[1] - 2 * l0
     c = lattice_constants(dim, re, l0)
     coef = 2 * dim / (c.lam * c.n0)
-    return ppe.assemble(x, nl.nbr, nl.cnt, rows, rows, surface, re, coef, shift, coef * c.n0)
+    return ppe.assemble(x, nl.nbr, nl.cnt, rows, rows, surface, re, coef, shift, coef * c.n0)[0]
 
 
 @pytest.mark.parametrize("dim", [2, 3])
