@@ -112,6 +112,57 @@ def residual(indptr, indices, data, x, b, r):
         r[i] = b[i] - row_dot(indptr, indices, data, x, U(i))
 
 
+SUM_CHUNKS = 64
+"""Index chunks of the dot products below: each chunk sums its part, then the chunks add
+up in order, so that a dot product does not depend on the number of threads."""
+
+
+@njit_inline
+def _in_order(partial):
+    """The sum of ``partial`` from its first entry to its last (a ``range`` loop: ``partial.sum()``
+    in a parallel kernel would be a parallel reduction, whose order depends on the threads)."""
+    total = 0.0
+    for c in range(len(partial)):
+        total += partial[c]
+    return total
+
+
+@njit
+def matvec_dot(indptr, indices, data, x, y):
+    """y = A x, and return x . y (x, y of shape (m,) for a square A; y out)."""
+    n = len(y)
+    partial = np.zeros(SUM_CHUNKS)
+    for c in prange(SUM_CHUNKS):
+        s = 0.0
+        for i in range(U(c * n // SUM_CHUNKS), U((c + 1) * n // SUM_CHUNKS)):
+            y[i] = row_dot(indptr, indices, data, x, i)
+            s += x[i] * y[i]
+        partial[c] = s
+    return _in_order(partial)
+
+
+@njit
+def cg_update(x, r, p, q, alpha):
+    """x += alpha p, r -= alpha q, and return r . r (the step of conjugate gradients)."""
+    n = len(x)
+    partial = np.zeros(SUM_CHUNKS)
+    for c in prange(SUM_CHUNKS):
+        s = 0.0
+        for i in range(U(c * n // SUM_CHUNKS), U((c + 1) * n // SUM_CHUNKS)):
+            x[i] += alpha * p[i]
+            r[i] -= alpha * q[i]
+            s += r[i] * r[i]
+        partial[c] = s
+    return _in_order(partial)
+
+
+@njit
+def cg_direction(z, p, beta):
+    """p = z + beta p (the next search direction of conjugate gradients)."""
+    for i in prange(len(p)):
+        p[i] = z[i] + beta * p[i]
+
+
 @njit
 def inverse_diagonal(indptr, indices, data, out):
     """out_i = 1 / a_ii for a square A (the sum of row i's entries in column i; inf where none)."""

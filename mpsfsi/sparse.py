@@ -61,6 +61,25 @@ def matvec(A, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return y
 
 
+def matvec_dot(A, x: np.ndarray, out: np.ndarray) -> float:
+    """out = A x, and x . (A x), in one pass for CSR (``csr_kernels.matvec_dot``).
+
+    Parameters
+    ----------
+    A : sparse matrix, shape (m, m)
+    x : ndarray, shape (m,), float64
+    out : ndarray, shape (m,), float64, out
+
+    Returns
+    -------
+    float
+    """
+    if not is_csr(A):
+        out[:] = A @ x
+        return float(x @ out)
+    return _kernels().matvec_dot(A.indptr, A.indices, A.data, x, out)
+
+
 def matvec_add(A, x: np.ndarray, y: np.ndarray) -> None:
     """y += A x.
 

@@ -6,8 +6,8 @@ an identity-like row (p = 0) for those on it (see ``ppe_kernels``); it is symmet
 positive definite. Ghost particles enter as hydrostatic Neumann mirrors through the
 right-hand side. Solvers:
 
-- ``'amg'``: conjugate gradients preconditioned by one V-cycle of PyAMG smoothed
-  aggregation, smoothed by Gauss-Seidel in one row block per thread
+- ``'amg'``: conjugate gradients (:func:`mpsfsi.krylov.cg`) preconditioned by one V-cycle
+  of PyAMG smoothed aggregation, smoothed by Gauss-Seidel in one row block per thread
   (:class:`mpsfsi.amg.VCycle`); :class:`PPESolver` reuses the hierarchy over several steps (the
   matrix changes little from step to step), rebuilding it every ``amg_reuse``
   steps, when the iterations grow, or when the member set changes;
@@ -25,7 +25,7 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .. import csr_kernels, sparse
+from .. import csr_kernels, krylov, sparse
 from ..amg import VCycle, smoothed_aggregation
 from . import ppe_kernels as pk
 from .params import PPE_SOLVERS as SOLVERS
@@ -343,27 +343,32 @@ class PPESolver:
             return PPEResult(np.zeros(len(b)), 0, 0.0, True)
         ids = np.arange(len(b)) if ids is None else np.asarray(ids)
         rebuilt = False
-        if self.method == "amg":
-            force = self._uses > 0 and self._last_iterations > self.GROWTH * self._first_iterations + 2
-            M, rebuilt = self._preconditioner(A, ids, force)
+        if self.method == "bicgstab":
+            iterations = 0
+
+            def count(_):
+                nonlocal iterations
+                iterations += 1
+
+            p, info = spla.bicgstab(sparse.operator(A), b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter,
+                                    M=sp.diags(1.0 / A.diagonal()), callback=count)
+            converged = info == 0
         else:
-            M = sp.diags(1.0 / A.diagonal())
-        krylov = spla.bicgstab if self.method == "bicgstab" else spla.cg
-        iterations = 0
-
-        def count(_):
-            nonlocal iterations
-            iterations += 1
-
-        p, info = krylov(sparse.operator(A), b, x0=x0, rtol=self.tol, atol=0.0, maxiter=self.maxiter, M=M,
-                         callback=count)
+            if self.method == "amg":
+                force = self._uses > 0 and self._last_iterations > self.GROWTH * self._first_iterations + 2
+                M, rebuilt = self._preconditioner(A, ids, force)
+            else:
+                inv_diag = 1.0 / A.diagonal()
+                M = inv_diag.__mul__                # z = D^-1 r
+            cg = krylov.cg(A, b, x0, M, self.tol, self.maxiter)
+            p, iterations, converged = cg.x, cg.iterations, cg.converged
         residual = float(np.linalg.norm(sparse.residual(A, p, b)) / bnorm)
         if rebuilt:
             self._first_iterations = iterations
         self._last_iterations = iterations
         self._uses += 1
         # the true residual may exceed the recursive one the Krylov method stopped on by rounding
-        return PPEResult(p, iterations, residual, info == 0 and residual <= 2 * self.tol, rebuilt)
+        return PPEResult(p, iterations, residual, converged and residual <= 2 * self.tol, rebuilt)
 
     MAX_PASSES = 30
     """Most active-set passes of :meth:`solve_nonnegative`."""
