@@ -27,15 +27,18 @@ PAPER_FLUID = dict(gradient="paper", wall_pressure="ppe", shifting=0.0, surface_
 """The paper's fluid (Eq 4, wall particles in the PPE, p = 0 on the surface, the compressibility
 of water on the pressure): over 20 s the 2D coarse tank's floor pressure ends 17 % off rho g H."""
 _BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
-             ppe_solver="amg", rho=1000.0, settle=0.0, settle_damping=0.01, **AT_REST)
+             ppe_solver="amg", rho=1000.0, gamma=0.01, settle=0.0, settle_damping=0.01, **AT_REST)
 
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.01),
 }
 """``coarse``: 3D, l0 = 0.02 (1,000 fluid particles); ``--set dim=2`` for the 2D tank. The fluid's
-fields (``gradient`` ... ``compressibility_form``) are those of ``MPSParams``, by default
-:data:`AT_REST`; ``--set`` the entries of :data:`PAPER_FLUID` for the paper's fluid."""
+fields (``gamma``, ``gradient`` ... ``compressibility_form``) are those of ``MPSParams``, by default
+:data:`AT_REST` and the paper's gamma = 0.01 (the weight of the density term of Eq 8; at 0.03
+the coarse floor is closer to rho g H after 1 s, but the 2D tank at l0 = 0.01 sloshes and the
+3D one loses a particle at 3.35 s: README); ``--set`` the entries of :data:`PAPER_FLUID` for
+the paper's fluid."""
 
 
 def scene(p: dict) -> Scene:
@@ -45,7 +48,7 @@ def scene(p: dict) -> Scene:
     top = H + 0.5 * H
     hi_tank = (W, round(top / l0) * l0, W)[:dim]
     params = MPSParams(l0=l0, dim=dim, rho=p["rho"], courant=p["courant"], dt_max=p["dt_max"],
-                       ppe_solver=p["ppe_solver"],
+                       ppe_solver=p["ppe_solver"], gamma=p["gamma"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
                        surface_pressure=p["surface_pressure"], compressibility=p["compressibility"],
                        compressibility_form=p["compressibility_form"])
