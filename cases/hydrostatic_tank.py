@@ -17,13 +17,14 @@ from mpsfsi.fluid.params import MPSParams
 from mpsfsi.scene import Fluid, FluidBlock, PressureProbe, Scene, Tank
 
 AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic",
-               compressibility=4.5e-8, compressibility_form="increment")
+               missing_neighbours="air", compressibility=4.5e-8, compressibility_form="increment")
 """The defaults: the fluid that holds the water at rest (case parameters and ``MPSParams``
-fields): the corrected gradient, mirror walls, shifting 1e-3, the hydrostatic surface value
-and the compressibility 4.5e-8 on the pressure's change. With it the coarse tank stays at
-rest for 20 s (10,000 steps of 2e-3 s) in 2D and 3D (README, "Stability at the extremes")."""
+fields): the corrected gradient, mirror walls, shifting 1e-3, the hydrostatic surface value,
+air at p = 0 for the neighbours a particle near the surface lacks in Eq 6, and the
+compressibility 4.5e-8 on the pressure's change. With it the coarse tank stays at rest for
+20 s (10,000 steps of 2e-3 s) in 2D and 3D (README, "Stability at the extremes")."""
 PAPER_FLUID = dict(gradient="paper", wall_pressure="ppe", shifting=0.0, surface_pressure="zero",
-                   compressibility=4.5e-10, compressibility_form="absolute")
+                   missing_neighbours="omitted", compressibility=4.5e-10, compressibility_form="absolute")
 """The paper's fluid (Eq 4, wall particles in the PPE, p = 0 on the surface, the compressibility
 of water on the pressure): over 20 s the 2D coarse tank's floor pressure ends 17 % off rho g H."""
 _BASE = dict(dim=3, width=0.2, depth=0.2, l0=0.02, t_end=1.0, courant=0.2, dt_max=2e-3,
@@ -50,7 +51,8 @@ def scene(p: dict) -> Scene:
     params = MPSParams(l0=l0, dim=dim, rho=p["rho"], courant=p["courant"], dt_max=p["dt_max"],
                        ppe_solver=p["ppe_solver"], gamma=p["gamma"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
-                       surface_pressure=p["surface_pressure"], compressibility=p["compressibility"],
+                       surface_pressure=p["surface_pressure"], missing_neighbours=p["missing_neighbours"],
+                       compressibility=p["compressibility"],
                        compressibility_form=p["compressibility_form"])
     fluid = Fluid(params, (FluidBlock(lo, (W, H, W)[:dim]),), Tank(lo, hi_tank),
                   settle=p["settle"], settle_damping=p["settle_damping"])

@@ -111,7 +111,8 @@ def test_tank_at_rest_with_courant_near_one(courant):
 def test_tank_at_rest_for_20_seconds():
     """The 2D tank at rest for 20 s of physical time (10,000 steps of 2e-3 s) with the case's
     fluid (``hydrostatic_tank.AT_REST``): no particle escapes, the floor pressure stays within
-    5 % of rho g H and the kinetic energy ends below half its peak (measured: +0.71 %, 0.25).
+    5 % of rho g H and the kinetic energy ends below half its peak (measured: +0.12 %, 0.47;
+    with the absent neighbours of Eq 6 omitted +0.71 %, 0.25).
     The paper's fluid (``PAPER_FLUID``) ends 17 % off rho g H; with the compressibility on the
     absolute pressure a particle leaves the tank at step 9,648."""
     _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"dim": 2, "t_end": 20.0}, progress=False)
@@ -124,8 +125,8 @@ def test_tank_at_rest_for_20_seconds():
 def test_3d_tank_at_rest_for_10000_steps():
     """The 3D coarse tank (1,000 particles) at rest for 20 s, 10,000 steps of 2e-3 s, with the
     case's fluid (``AT_REST``): no particle escapes, the floor pressure stays
-    within 2 % of rho g H and the kinetic energy below 1e-4 J (measured: +0.86 %, at most
-    1.25e-5 J, at the end). With the compressibility on the absolute pressure a particle
+    within 2 % of rho g H and the kinetic energy below 1e-4 J (measured: +0.087 %, at most
+    1.4e-6 J, at the end; with the absent neighbours of Eq 6 omitted +0.86 %, 1.25e-5 J). With the compressibility on the absolute pressure a particle
     leaves the tank at step 2,997."""
     _, _, result, m = mpsfsi.run_case("hydrostatic-tank", "coarse", {"t_end": 20.0}, progress=False)
     assert m["steps"].value >= 10_000

@@ -18,6 +18,7 @@ WALL_PRESSURES = ("mirror", "ppe")
 WALL_SOURCES = ("all", "none")
 COMPRESSIBILITY_FORMS = ("absolute", "increment")
 WALL_FRICTIONS = ("viscous", "log-law")
+MISSING_NEIGHBOURS = ("omitted", "air")
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,18 @@ class MPSParams:
         open to the walls (``solver.open_asymmetry``): a particle whose neighbourhood
         walls above the water fill (the top of a tank's corner column in 3D, n*/n0 = 0.84,
         |F| = 0.68 |F|0) is surface all the same.
+    missing_neighbours : {'omitted', 'air'}
+        What the PPE's Laplacian (Eq 6) makes of the neighbours a fluid particle near the
+        free surface lacks (its number density at the Laplacian radius n_i < n0):
+        'omitted' (the paper: the sum runs over the particles present, as if the absent
+        ones had p_j = p_i) or 'air': the absent ones are air at p = 0, which adds
+        c (n0 - n_i) p_i to the row (c = 2 D / (lambda n0); the matrix stays symmetric).
+        With 'omitted' the Laplacian of a hydrostatic field is not zero near the surface
+        (the neighbours lie below), the water at rest drifts until the density term of
+        Eq 8 holds it, and its top row rises: 2.45 mm after 1 s in the coarse 3D tank
+        (+1.20 % on the floor), 0.55 mm with 'air' (+0.25 %; README, "Cases and measured
+        accuracy"). Wall rows (``wall_pressure = 'ppe'``), whose stencils end at the
+        ghost layers, keep 'omitted'.
     shifting : float >= 0
         Particle shifting: after the corrector every fluid particle off the free surface
         moves by -shifting l0^2 <grad C>, Eq 4 applied to a unit concentration C
@@ -164,6 +177,7 @@ class MPSParams:
     amg_reuse: int = 40
     gradient: str = "paper"
     surface_pressure: str = "zero"
+    missing_neighbours: str = "omitted"
     shifting: float = 0.0
     clamp_negative_pressure: bool = True
     cavitation: bool = False
@@ -220,6 +234,8 @@ class MPSParams:
             _fail("nu", self.nu, "must be > 0 with wall_friction = 'log-law' (y+ = y u* / nu)")
         if self.surface_pressure not in SURFACE_PRESSURES:
             _fail("surface_pressure", self.surface_pressure, f"must be one of {', '.join(SURFACE_PRESSURES)}")
+        if self.missing_neighbours not in MISSING_NEIGHBOURS:
+            _fail("missing_neighbours", self.missing_neighbours, f"must be one of {', '.join(MISSING_NEIGHBOURS)}")
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")

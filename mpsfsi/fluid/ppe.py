@@ -73,7 +73,7 @@ class CSRBuffers:
 
 def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: float,
              diag_surface: float, u=None, fluid=None, rho_dt: float = 0.0, wall_u=None,
-             buffers: CSRBuffers | None = None) -> tuple[sp.csr_matrix, np.ndarray]:
+             buffers: CSRBuffers | None = None, air_n0: float = 0.0) -> tuple[sp.csr_matrix, np.ndarray]:
     """PPE matrix as CSR, and the ghost (Neumann) mirrors' part of its right-hand side.
 
     Two Numba passes: count, then fill, which also sums the mirrors (see
@@ -106,6 +106,9 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
         Velocity whose head gives the wall rows' mirrors (default 0: p_j = p_i).
     buffers : CSRBuffers, optional
         Storage to assemble into (default: fresh arrays).
+    air_n0 : float
+        With n0 (the Laplacian's full-lattice number density): the neighbours a fluid
+        row lacks are air at p = 0 (``MPSParams.missing_neighbours = 'air'``); 0: omitted.
 
     Returns
     -------
@@ -125,7 +128,7 @@ def assemble(x, nbr, cnt, rows, row_of, surface, re: float, coef: float, shift: 
     indices, data = (buffers or CSRBuffers()).take(int(indptr[-1]))
     mirrors = np.empty(m)
     if pk.fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, diag_surface, wall_u, indptr,
-                      indices, data, mirrors):
+                      indices, data, mirrors, air_n0):
         k = int(np.flatnonzero(~np.isfinite(data[indptr[:-1]]))[0])
         raise ValueError(f"PPE matrix row {k} (particle {rows[k]}) is not finite: a particle position "
                          "is NaN or two particles coincide")

@@ -9,7 +9,9 @@ the free surface has the negated Laplacian of Eq 6,
     a_kk = shift + sum_j c W(r_ij),  a_kl = -c W(r_ij) for j = rows[l] off the surface,
 
 over its member neighbours j, with c = 2 D / (lambda n0). Free-surface neighbours
-(p = 0, Dirichlet) add to the diagonal only. A free-surface member has the row
+(p = 0, Dirichlet) add to the diagonal only, and so, optionally, do the neighbours a
+fluid row lacks near the free surface, as air at p = 0: a_kk += c (n0 - n_i) where its
+number density n_i < n0 (``MPSParams.missing_neighbours = 'air'``). A free-surface member has the row
 ``a_kk = diag_surface`` and nothing else (its right-hand side is 0, so p = 0).
 The matrix is symmetric; the diagonal ``shift`` (artificial compressibility) makes
 it positive definite even for a region without free surface.
@@ -68,7 +70,7 @@ def count_entries(x, nbr, cnt, rows, row_of, surface, re, counts):
 
 @njit
 def fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, diag_surface, wall_u, indptr,
-                indices, data, mirrors):
+                indices, data, mirrors, air_n0):
     """Fill the CSR arrays whose row pointers ``indptr`` come from :func:`count_entries`, and
     the ghost mirrors' part of the right-hand side in the same pass over the lists.
 
@@ -107,6 +109,10 @@ def fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, d
         ``mpsfsi.sparse.split_rows``, which then only reads the rows).
     data : ndarray, shape (nnz,), 1/m2, out
     mirrors : ndarray, shape (m,), 1/s, out
+    air_n0 : float
+        n0 of the Laplacian's radius, or 0. Where it exceeds the number density n_i of a
+        fluid row (the sum of W over all its neighbours within re), the neighbours it lacks
+        count as air at p = 0: a_kk += coef (air_n0 - n_i) (``MPSParams.missing_neighbours``).
 
     Returns
     -------
@@ -128,9 +134,11 @@ def fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, d
                 diag = shift
                 fluid_row = fluid[i]
                 list_weights(x, nbr, cnt, i, re, r2, w)
+                present = 0.0
                 for s in range(U(cnt[i])):
                     if r2[s] >= re2:            # count_entries' test (W may round to 0 at r = re)
                         continue
+                    present += w[s]
                     j = U(nbr[i, s])
                     if row_of[j] < 0:
                         head = 0.0
@@ -150,6 +158,8 @@ def fill_matrix(x, u, nbr, cnt, rows, row_of, surface, fluid, re, coef, shift, d
                             indices[high] = col
                             data[high] = -ws
                             high -= U(1)
+                if fluid_row and present < air_n0:
+                    diag += coef * (air_n0 - present)
             indices[indptr[k]] = k
             data[indptr[k]] = diag
             mirrors[k] = coef * mirror

@@ -425,7 +425,8 @@ class MPSSolver:
         surf = ppe_surface[m]
         args = (x, self._list.nbr, self._list.cnt, m, row_of, ppe_surface, re_lap, coef_lap)
         shift = rho * P.compressibility / dt**2
-        A, b = ppe.assemble(*args, shift, coef_lap * self.lap.n0, v, fluid, rho / dt, wall_u, self._csr)
+        air = self.lap.n0 if P.missing_neighbours == "air" else 0.0
+        A, b = ppe.assemble(*args, shift, coef_lap * self.lap.n0, v, fluid, rho / dt, wall_u, self._csr, air)
         b -= source
         if P.compressibility_form == "increment":
             b[~surf] += shift * self._p_ppe[m[~surf]]

@@ -43,6 +43,7 @@ def tank_with_water(dim, l0, width, depth, height):
     ("surface_pressure", "half", "surface_pressure = 'half'"),
     ("compressibility_form", "relative", "compressibility_form = 'relative'"),
     ("wall_friction", "slip", "wall_friction = 'slip'"),
+    ("missing_neighbours", "vacuum", "missing_neighbours = 'vacuum'"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -192,6 +193,29 @@ def test_the_hydrostatic_surface_value_puts_the_surface_where_it_is():
     assert zero[0] - 1 < -0.03
     assert head[0] == pytest.approx(1.0, abs=0.015)
     assert head[1] < 0.02 < zero[1]
+
+
+def test_air_for_the_missing_neighbours_holds_the_surface_of_water_at_rest():
+    """2D, 10 rows, the case's fluid at rest for 1 s. With the absent neighbours omitted
+    from Eq 6 the Laplacian of the hydrostatic field is not zero near the surface, and the
+    top row rises until the density term holds it (measured 1.96 mm, 0.10 l0), the column
+    reading that much deeper (floor +0.94 %); with them as air at p = 0 the rise is
+    0.35 mm and the floor +0.15 %, and the water moves less (kinetic energy at the end
+    6.4e-7 J against 4.8e-6 J)."""
+    l0, depth = 0.02, 0.2
+    runs = {mode: settle(2, l0, 0.2, depth, 1.0, dt_max=2e-3, **{**AT_REST, "missing_neighbours": mode})
+            for mode in ("omitted", "air")}
+    rise = {}
+    for mode, (floor, _, _, solver, parts) in runs.items():
+        top = (parts.kind == FLUID) & (parts.x[:, 1] > depth - l0)
+        rise[mode] = solver.particles.x[top, 1].mean() - (depth - l0 / 2)
+    assert rise["omitted"] > 0.075 * l0 and runs["omitted"][0] - 1 > 0.006
+    assert 0 < rise["air"] < 0.025 * l0
+    # the floor reads the column's height: its error is the top row's head, rho g rise
+    for mode in runs:
+        assert runs[mode][0] - 1 == pytest.approx(rise[mode] / depth, abs=0.002)
+    assert runs["air"][0] == pytest.approx(1.0, abs=0.003)
+    assert runs["air"][2][-1] < 0.3 * runs["omitted"][2][-1]
 
 
 def test_the_hydrostatic_surface_value_finds_the_corners_of_a_3d_tank():
