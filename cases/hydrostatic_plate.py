@@ -38,7 +38,7 @@ the added mass), with the PPE's diagonal shift rho kappa / dt^2 that the default
 without it the water's pressure alternates from step to step at this dt."""
 _BASE = dict(plate_static.PRESETS["coarse"], l0=0.04, dt=1e-4, t_end=0.06, k=1, transfer="shape", scheme="css",
              rho_water=1000.0, courant=0.2, compressibility=4.5e-10, compressibility_form="absolute",
-             beta2=2e-5, settle_damping=0.01, **WATER_AT_REST)
+             beta2=2e-5, settle_damping=0.01, missing_neighbours="omitted", **WATER_AT_REST)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.02, dt=5e-5),
@@ -52,7 +52,8 @@ of the structure-only one, energy drift below 1.5e-5); ``--set`` the entries of
 :data:`PAPER_FLUID` for the paper's fluid (force +0.41 %, drift 9.7e-4 at l0 = 0.04).
 
 ``scheme`` is the coupling's (``Coupling.scheme``, default ``'css'``) and
-``compressibility``, ``compressibility_form`` the fluid's (``MPSParams``). With
+``compressibility``, ``compressibility_form``, ``missing_neighbours`` the fluid's (``MPSParams``;
+``missing_neighbours`` 'omitted' here, with which the figures were measured). With
 :data:`AT_THE_FLUIDS_STEP` (``--set dt=1e-3 --set scheme=iqn-ils --set
 compressibility=4.5e-8 --set compressibility_form=increment``) the plate takes the
 fluid's step: the same goals in 60 steps (force +0.022 %, deflection +0.57 %, drift
@@ -75,8 +76,8 @@ def scene(p: dict) -> Scene:
     a, b, H, l0 = p["a"], p["b"], p["water_depth"], p["l0"]
     params = MPSParams(l0=l0, dim=3, rho=p["rho_water"], courant=p["courant"], dt_max=p["dt"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
-                       surface_pressure=p["surface_pressure"], compressibility=p["compressibility"],
-                       compressibility_form=p["compressibility_form"])
+                       surface_pressure=p["surface_pressure"], missing_neighbours=p["missing_neighbours"],
+                       compressibility=p["compressibility"], compressibility_form=p["compressibility_form"])
     top = round(1.25 * H / l0) * l0
     fluid = Fluid(params, (FluidBlock((0.0, 0.0, 0.0), (a, H, b)),), Tank((0.0, 0.0, 0.0), (a, top, b)),
                   settle=p["settle"], settle_damping=p["settle_damping"])
