@@ -118,6 +118,12 @@ up in order, so that a dot product does not depend on the number of threads."""
 
 
 @njit_inline
+def _sum_chunk(c, n):
+    """Indices [lo, hi) of chunk c of n entries (unsigned)."""
+    return U(c * n // SUM_CHUNKS), U((c + 1) * n // SUM_CHUNKS)
+
+
+@njit_inline
 def _in_order(partial):
     """The sum of ``partial`` from its first entry to its last (a ``range`` loop: ``partial.sum()``
     in a parallel kernel would be a parallel reduction, whose order depends on the threads)."""
@@ -130,11 +136,11 @@ def _in_order(partial):
 @njit
 def matvec_dot(indptr, indices, data, x, y):
     """y = A x, and return x . y (x, y of shape (m,) for a square A; y out)."""
-    n = len(y)
     partial = np.zeros(SUM_CHUNKS)
     for c in prange(SUM_CHUNKS):
         s = 0.0
-        for i in range(U(c * n // SUM_CHUNKS), U((c + 1) * n // SUM_CHUNKS)):
+        lo, hi = _sum_chunk(c, len(y))
+        for i in range(lo, hi):
             y[i] = row_dot(indptr, indices, data, x, i)
             s += x[i] * y[i]
         partial[c] = s
@@ -144,11 +150,11 @@ def matvec_dot(indptr, indices, data, x, y):
 @njit
 def cg_update(x, r, p, q, alpha):
     """x += alpha p, r -= alpha q, and return r . r (the step of conjugate gradients)."""
-    n = len(x)
     partial = np.zeros(SUM_CHUNKS)
     for c in prange(SUM_CHUNKS):
         s = 0.0
-        for i in range(U(c * n // SUM_CHUNKS), U((c + 1) * n // SUM_CHUNKS)):
+        lo, hi = _sum_chunk(c, len(x))
+        for i in range(lo, hi):
             x[i] += alpha * p[i]
             r[i] -= alpha * q[i]
             s += r[i] * r[i]
