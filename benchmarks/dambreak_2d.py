@@ -16,8 +16,14 @@ Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, 
 (``surge_front``) against ``koshizuka_oka1996_exp_front_pysph.csv`` at the
 experiment's times, with no time shift, and the wall time.
 
+Tolerance (``--tolerances 1e-8 1e-5``): runs the L = 1 m column to ``--t-end``, then
+solves its last PPE again from p = 0, to each relative residual given and to 1e-12,
+and prints the AMG-CG iterations and the largest pressure difference from the 1e-12
+solution, relative to rho g 2L (the column's floor pressure).
+
     python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2] [--repeat 3]
     python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
+    python benchmarks/dambreak_2d.py --tolerances 1e-8 1e-6 1e-5 1e-4 --t-end 0.15
     python benchmarks/dambreak_2d.py --t-end 0.05 --set re_lap=4.01 --set gradient=paper
 
 ``--set NAME=VALUE`` replaces an ``MPSParams`` field of that fluid or any other (numbers,
@@ -104,6 +110,21 @@ def accuracy(args):
     print("experiment:" + " " * 34 + " ".join(f"{f:.2f}" for f in x_ref))
 
 
+def tolerances(args):
+    L = 1.0
+    solver = dam_break(L, args.l0, args.courant, parse_overrides(args.set))
+    solver.run(args.t_end)
+    A, b = solver.ppe_system
+    theta = ppe.amg_strength(solver.lap.n0)
+    reference = ppe.solve(A, b, "amg", 1e-12, 1000, theta=theta).p
+    scale = solver.params.rho * 9.81 * 2 * L
+    print(f"PPE at t = {solver.time:.3f} s: {A.shape[0]} rows; pressure differences relative to rho g 2L = {scale:.0f} Pa")
+    print(f"{'tolerance':>10} {'iterations':>10} {'max |p - p_1e-12|':>18}")
+    for tol in args.tolerances:
+        result = ppe.solve(A, b, "amg", tol, 1000, theta=theta)
+        print(f"{tol:>10.0e} {result.iterations:>10} {np.abs(result.p - reference).max() / scale:>18.1e}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=0.05, help="physical time to run, s")
@@ -112,10 +133,17 @@ def main():
     ap.add_argument("--repeat", type=int, default=3, help="timed runs (speed): their median is reported")
     ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
     ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")
+    ap.add_argument("--tolerances", type=float, nargs="+", metavar="TOL",
+                    help="solve the last PPE at these relative residuals (tolerance study)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="replace an MPSParams field (repeatable)")
     args = ap.parse_args()
-    accuracy(args) if args.accuracy else speed(args)
+    if args.accuracy:
+        accuracy(args)
+    elif args.tolerances:
+        tolerances(args)
+    else:
+        speed(args)
 
 
 if __name__ == "__main__":
