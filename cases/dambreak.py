@@ -66,7 +66,7 @@ def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
 
 
 def metrics(result, p: dict) -> dict[str, Metric]:
-    """Front RMS against the experiments; sizes."""
+    """Front RMS against the experiments; the fastest fluid particle's speed over the samples; sizes."""
     t, x = result.t, result.probes["front_x"]
     state = result.model.fluid.particles
     from mpsfsi.fluid import FLUID
@@ -76,6 +76,7 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "front_rms_martin_moyce": Metric(front_rms(t, x, p["L"], "martinmoyce1952_n2eq2_front_table2_ocellaris.csv"),
                                          None, "1"),
         "front_rms_original_mps": Metric(front_rms(t, x, p["L"], "koshizuka_oka1996_mps_front_pysph.csv"), None, "1"),
+        "peak_speed": Metric(float(np.max(result.probes["fluid_max_speed"])), None, "m/s"),
         "n_particles": Metric(int(np.count_nonzero(state.kind == FLUID)), None, "1"),
         "steps": Metric(result.steps, None, "1"),
     }

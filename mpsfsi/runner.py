@@ -36,7 +36,8 @@ class Result:
     probes : dict of str to ndarray, shape (n_samples,)
         ``NAME_ux/uy/uz`` (m) of point probes, ``NAME_p`` (Pa) of pressure probes,
         ``NAME_x`` (m) of front probes, ``NAME_h`` (m) of height probes, and
-        ``BODY_fluid_force_x/y/z`` (N), the fluid's load on each wetted body.
+        ``BODY_fluid_force_x/y/z`` (N), the fluid's load on each wetted body, and
+        ``fluid_max_speed`` (m/s), the fastest fluid particle's speed at the sample.
     energies : dict of str to ndarray, shape (n_samples,)
         ``BODY_kinetic``, ``BODY_strain``, ``BODY_gravity``, ``BODY_total`` ...,
         ``fluid_kinetic``, ``fluid_potential`` and ``system_total`` (Eqs 29-32), J.
@@ -165,6 +166,7 @@ class _Recorder:
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
             row["fluid_potential"] = m.fluid.potential_energy()
+            row["fluid_max_speed"] = m.fluid.max_speed()
             system += m.fluid_depth * (row["fluid_kinetic"] + row["fluid_potential"])
             row["system_total"] = system
         self.rows.append(row)

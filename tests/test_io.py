@@ -6,6 +6,7 @@ import pytest
 
 import mpsfsi
 from mpsfsi.cli import main
+from mpsfsi.fluid.particles import FLUID
 from mpsfsi.io.summary import read_probes, write_probes
 from mpsfsi.io.vtk import SeriesWriter, read_pvd, particle_frame
 
@@ -98,3 +99,13 @@ def test_snapshot_renders_a_frame_of_a_run_folder(tmp_path):
     image = matplotlib.image.imread(png)
     assert image.shape[0] > 100 and image.shape[1] > 100
     assert image[..., :3].std() > 0.05  # not blank
+
+
+def test_fluid_max_speed_is_the_fastest_fluid_particle_at_each_sample():
+    result = mpsfsi.simulate(mpsfsi.build_scene("dambreak", t_end=0.02))
+    speed = result.probes["fluid_max_speed"]
+    state = result.model.fluid.particles
+    final = np.linalg.norm(state.v[state.kind == FLUID], axis=1).max()
+    assert speed[0] == 0.0                              # the column starts at rest
+    assert speed[-1] == final                           # the same number, not an estimate
+    assert np.all(np.diff(speed) > 0)                   # the collapse speeds up over its first 0.02 s

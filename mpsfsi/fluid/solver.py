@@ -248,6 +248,15 @@ class MPSSolver:
         """
         return -self.particle_mass * float(np.sum(self._x[self._fluid] @ self.gravity))
 
+    def max_speed(self) -> float:
+        """Speed of the fastest fluid particle, max |u|, m/s.
+
+        Returns
+        -------
+        float, m/s
+        """
+        return sk.max_speed(self._v, self._fluid)
+
     def stable_dt(self) -> float:
         """Largest time step allowed, s.
 
@@ -264,7 +273,7 @@ class MPSSolver:
             The time step.
         """
         P = self.params
-        u = max(sk.max_speed(self._v, self._fluid), self._u_fall)
+        u = max(self.max_speed(), self._u_fall)
         dt = P.courant * P.l0 / u if u > 0 else math.inf
         if P.nu > 0:
             dt = min(dt, self.lap.lam / (4 * P.dim * P.nu))
