@@ -23,7 +23,7 @@ FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.
              wall_pressure="ppe", shifting=0.0, wall_friction="viscous")
 """The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
 times the same fluid."""
-_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.4, **FLUID)
+_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, **FLUID)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.146 / 40),
@@ -36,7 +36,12 @@ The presets use the Laplacian radius 3.1 l0 and the p_j - p_min gradient: with t
 paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surface at
 t = 0.096 s at L/40 (pressure growing 6.5x per step); this pair reached 0.4 s at
 L/20 and L/40. ``wall_friction`` is ``MPSParams.wall_friction`` ('log-law': the shear
-of a smooth floor from the law of the wall)."""
+of a smooth floor from the law of the wall).
+
+They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
+as the front reaches the far wall). After it the water runs up that wall, where there is
+no data. To 0.4 s (``--set t_end=0.4``) the fine column loses a particle over the tank
+at 0.396 s."""
 
 
 def scene(p: dict) -> Scene:
