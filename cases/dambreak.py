@@ -23,7 +23,7 @@ FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.
              wall_pressure="ppe", shifting=0.0, wall_friction="viscous")
 """The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
 times the same fluid."""
-_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, **FLUID)
+_BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, headroom=3 * 0.146, **FLUID)
 PRESETS = {
     "coarse": dict(_BASE),
     "medium": dict(_BASE, l0=0.146 / 40),
@@ -41,7 +41,8 @@ of a smooth floor from the law of the wall).
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is
 no data. To 0.4 s (``--set t_end=0.4``) the fine column loses a particle over the tank
-at 0.396 s."""
+at 0.396 s, with the default ``headroom`` (``Fluid.headroom``, the tank's height); with
+``--set headroom=1.0`` it runs to 0.4 s."""
 
 
 def scene(p: dict) -> Scene:
@@ -51,7 +52,7 @@ def scene(p: dict) -> Scene:
     lo = (0.0, 0.0, 0.0)[:dim]
     params = MPSParams(l0=l0, dim=dim, **{name: p[name] for name in FLUID})
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
-    fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank)
+    fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank, headroom=p["headroom"])
     return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],
                  output_interval=0.005, frame_interval=0.02)
 

@@ -337,6 +337,10 @@ class Fluid:
         Decay time of the water's velocity while it settles. Where a motion of the
         water at rest grows faster than 1 / ``settle_damping`` (Eq 4 as printed at
         fine spacing: the README's rest defect), the water leaves the settling moving.
+    headroom : float, m, optional
+        How far above the tank's open top (plus 4 l0) a particle may rise before the
+        run stops with the domain error; default the tank's height. A splash that
+        really goes higher needs more.
     """
 
     params: MPSParams
@@ -345,6 +349,7 @@ class Fluid:
     walls: tuple[Wall, ...] = ()
     settle: float = 0.0
     settle_damping: float = 0.01
+    headroom: float | None = None
 
     def __post_init__(self):
         dim, l0 = self.params.dim, self.params.l0
@@ -368,6 +373,8 @@ class Fluid:
             _fail("fluid.settle", self.settle, "must be a finite time >= 0 (s)")
         if not (0 < self.settle_damping < math.inf):
             _fail("fluid.settle_damping", self.settle_damping, "must be a finite time > 0 (s)")
+        if self.headroom is not None:
+            _positive("fluid.headroom", self.headroom)
         if not (100.0 <= self.params.rho <= 2e4):
             _fail("fluid.params.rho", self.params.rho, "is outside 100..20,000 kg/m3: give the density in kg/m3 "
                   "(water: 1000, not 1.0)")

@@ -31,7 +31,8 @@ def test_fluid_outside_the_tank():
         water(block=((0.0, 0.0, 0.0), (0.6, 0.6, 0.4)))
 
 
-@pytest.mark.parametrize("field, value", [("settle", -0.1), ("settle", float("inf")), ("settle_damping", 0.0)])
+@pytest.mark.parametrize("field, value", [("settle", -0.1), ("settle", float("inf")), ("settle_damping", 0.0),
+                                          ("headroom", 0.0), ("headroom", float("nan"))])
 def test_bad_settling(field, value):
     with pytest.raises(ValueError, match=rf"fluid.{field} = {value}"):
         Fluid(MPSParams(l0=0.02, dim=3), (FluidBlock((0.0, 0.0, 0.0), (0.4, 0.6, 0.4)),),
