@@ -37,7 +37,8 @@ class Result:
         ``NAME_ux/uy/uz`` (m) of point probes, ``NAME_p`` (Pa) of pressure probes,
         ``NAME_x`` (m) of front probes, ``NAME_h`` (m) of height probes, and
         ``BODY_fluid_force_x/y/z`` (N), the fluid's load on each wetted body, and
-        ``fluid_max_speed`` (m/s), the fastest fluid particle's speed at the sample.
+        ``fluid_max_speed`` (m/s), the fastest fluid particle's speed at the ends of the
+        steps (coupling cycles) since the previous sample.
     energies : dict of str to ndarray, shape (n_samples,)
         ``BODY_kinetic``, ``BODY_strain``, ``BODY_gravity``, ``BODY_total`` ...,
         ``fluid_kinetic``, ``fluid_potential`` and ``system_total`` (Eqs 29-32), J.
@@ -112,6 +113,7 @@ class _Recorder:
         self.loads: dict[str, np.ndarray] = {}
         self.passed_under: dict[str, np.ndarray] = {}   # LeakProbe name -> fluid particles that went under
         self.frame_due = _Sampler(model.scene.frame_interval)
+        self.fastest = 0.0          # the fastest fluid particle's speed at the step ends since the last sample
 
     def record(self, t: float, final: bool = False) -> None:
         """Sample at time ``t``; a VTU frame too at the first and ``final`` samples and
@@ -166,7 +168,8 @@ class _Recorder:
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
             row["fluid_potential"] = m.fluid.potential_energy()
-            row["fluid_max_speed"] = m.fluid.max_speed()
+            row["fluid_max_speed"] = max(self.fastest, m.fluid.max_speed())
+            self.fastest = 0.0
             system += m.fluid_depth * (row["fluid_kinetic"] + row["fluid_potential"])
             row["system_total"] = system
         self.rows.append(row)
@@ -186,16 +189,24 @@ class _Recorder:
                 "kind": p.kind, "pressure": p.p, "velocity": p.v,
                 "number_density": f.number_density, "free_surface": f.free_surface}))
 
+    def note_step(self) -> None:
+        """Keep the fastest fluid particle's speed at the end of a step (or coupling cycle)."""
+        if self.model.fluid is not None:
+            self.fastest = max(self.fastest, self.model.fluid.max_speed())
+
     def state(self) -> dict:
-        """Rows, frames written and frame schedule, leak probes' memory, for a checkpoint."""
+        """Rows, frames written and frame schedule, leak probes' memory, the fastest speed since
+        the last sample, for a checkpoint."""
         return {"rows": [dict(r) for r in self.rows], "next_frame": self.frame_due.next,
                 "frames": {name: list(w.frames) for name, w in self.writers.items()},
-                "passed_under": {name: a.copy() for name, a in self.passed_under.items()}}
+                "passed_under": {name: a.copy() for name, a in self.passed_under.items()},
+                "fastest": self.fastest}
 
     def restore(self, state: dict) -> None:
         self.rows = [dict(r) for r in state["rows"]]
         # (absent from the checkpoints of earlier versions: the memory then starts empty)
         self.passed_under = {name: a.copy() for name, a in state.get("passed_under", {}).items()}
+        self.fastest = state.get("fastest", 0.0)
         self.frame_due.next = state["next_frame"]
         for name, frames in state["frames"].items():
             if name in self.writers:
@@ -450,6 +461,7 @@ class _Run:
     def end_of_step(self, t: float, last: bool) -> None:
         """Sample at ``t`` when due (always at the ``last`` step); checkpoint when due or interrupted."""
         self.position += 1
+        self.rec.note_step()
         if self.due(t) or last:
             self.rec.record(t, final=last)
         if self.interrupted:

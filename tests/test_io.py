@@ -1,4 +1,5 @@
 """A run folder read back with ``mpsfsi.load`` holds exactly what the run computed."""
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -109,3 +110,14 @@ def test_fluid_max_speed_is_the_fastest_fluid_particle_at_each_sample():
     assert speed[0] == 0.0                              # the column starts at rest
     assert speed[-1] == final                           # the same number, not an estimate
     assert np.all(np.diff(speed) > 0)                   # the collapse speeds up over its first 0.02 s
+
+
+def test_fluid_max_speed_keeps_the_fastest_step_between_samples():
+    # the same steps sampled at every step and only at the start and the end (dt depends on t_end only)
+    scene = mpsfsi.build_scene("dambreak", t_end=0.3)
+    every = mpsfsi.simulate(dataclasses.replace(scene, output_interval=0.0), progress=False)
+    ends = mpsfsi.simulate(dataclasses.replace(scene, output_interval=1.0), progress=False)
+    speeds = every.probes["fluid_max_speed"]
+    assert len(ends.t) == 2 and ends.t[-1] == every.t[-1]
+    assert ends.probes["fluid_max_speed"][-1] == speeds.max()
+    assert speeds.max() > speeds[-1]                    # the wall's kick at 0.26 s is over by 0.3 s
