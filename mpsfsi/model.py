@@ -188,5 +188,5 @@ def _build_fluid(model: Model) -> None:
     particles = Particles.concatenate(tank, *blocks, *moving)
     lo = np.minimum(np.asarray(fl.tank.lo) - 4 * P.l0, particles.x.min(axis=0) - P.l0)
     hi = np.asarray(fl.tank.hi) + 4 * P.l0
-    hi[1] += fl.tank.hi[1] - fl.tank.lo[1] if fl.headroom is None else fl.headroom  # room above the open top
+    hi[1] += (fl.tank.hi[1] - fl.tank.lo[1]) if fl.headroom is None else fl.headroom  # room above the open top
     model.fluid = MPSSolver(particles, P, gravity=scene.gravity[:dim], domain=(lo, hi))

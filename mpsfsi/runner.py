@@ -168,8 +168,8 @@ class _Recorder:
         if m.fluid is not None:
             row["fluid_kinetic"] = m.fluid.kinetic_energy()
             row["fluid_potential"] = m.fluid.potential_energy()
-            row["fluid_max_speed"] = max(self.fastest, m.fluid.max_speed())
-            self.fastest = 0.0
+            self.note_step()
+            row["fluid_max_speed"], self.fastest = self.fastest, 0.0
             system += m.fluid_depth * (row["fluid_kinetic"] + row["fluid_potential"])
             row["system_total"] = system
         self.rows.append(row)
@@ -461,9 +461,10 @@ class _Run:
     def end_of_step(self, t: float, last: bool) -> None:
         """Sample at ``t`` when due (always at the ``last`` step); checkpoint when due or interrupted."""
         self.position += 1
-        self.rec.note_step()
         if self.due(t) or last:
             self.rec.record(t, final=last)
+        else:
+            self.rec.note_step()
         if self.interrupted:
             raise Interrupted(self.checkpoint(), t)
         if self.every is not None and time.monotonic() - self._last_checkpoint >= self.every:
