@@ -8,7 +8,8 @@ r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the S
 memory bandwidth of the PPE matrix (the solver's parallel product, ``mpsfsi.sparse``,
 and SciPy's) against a NumPy copy measured in the same run, AMG-CG (with the
 coarsening's strength threshold and with 0; time with the set-up, and the set-up
-alone) vs Jacobi-CG on one PPE, and one V-cycle
+alone) vs Jacobi-CG on one PPE, one build of the neighbour lists for each search reach
+(the phase times are those of steps from rest, which rarely rebuild them), and one V-cycle
 through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps and
 with the solver's row-block sweeps. BLAS runs one thread, as in the solver's step.
 
@@ -77,6 +78,19 @@ def density_pass(solver):
     return t, int(nl.cnt.sum())
 
 
+def list_builds(solver, reaches=(1, 2, 3)):
+    """Median time of one build of the solver's neighbour lists (its radius and skin, its
+    particles in their order) with cells 1 / reach of the list radius wide, for each reach."""
+    nl, x = solver._list, solver._x
+    hi = nl.lo + nl.h * nl.dims[:x.shape[1]]
+    times = {}
+    for reach in reaches:
+        lists = NeighbourList(nl.lo, hi, nl.radius, nl.skin, reach)
+        lists.build(x)                                  # compilation, capacity
+        times[reach] = median_of(lambda: lists.build(x), 7)
+    return times
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--large", action="store_true", help="also run the 5e5-particle set")
@@ -101,6 +115,11 @@ def main():
     n, t = np.array(rows).T
     if len(n) > 1:
         print(f"\nlog-log slope of step time vs N: {np.polyfit(np.log(n), np.log(t), 1)[0]:.2f}")
+    builds = list_builds(last)
+    print(f"\none build of the step's neighbour lists ({last.particles.n} particles, radius "
+          f"{last.params.re_lap} + skin {last.params.skin} l0), cells 1 / reach of it wide: "
+          + ", ".join(f"reach {r} {t:.3f} s" for r, t in builds.items())
+          + f" (the solver's: {last._list.reach}); a list serves until a particle has moved skin / 2")
     t_density, pairs = density_pass(last)
     print(f"\nnumber density at r_e = {last.params.re_lap} l0 ({last.particles.n} particles, {pairs / last.particles.n:.0f} "
           f"neighbours each): {t_density * 1e3:.1f} ms, {t_density / pairs * 1e9:.2f} ns per interaction")

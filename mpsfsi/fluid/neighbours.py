@@ -26,6 +26,11 @@ class NeighbourList:
         Extra list radius; lists are rebuilt once a particle moved more than skin / 2.
     reach : int
         Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
+        The default 3 takes the candidates from a cube of 7^D cells, 2.33 list radii
+        wide, instead of 3 radii at reach 1 (in 3D 2.2 times fewer): one build of the
+        lists of the 3D set of 212,652 particles (radius 4.41 l0 with the skin, 263
+        neighbours each) took 0.412 / 0.528 s at reach 3, 0.725 / 0.583 s at reach 1
+        and 0.378 / 0.590 s at reach 2 (``python benchmarks/fluid_step.py``, two runs).
 
     Attributes
     ----------
@@ -40,7 +45,7 @@ class NeighbourList:
         Number of builds so far.
     """
 
-    def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 1):
+    def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 3):
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
         if not (radius > 0 and skin >= 0 and reach >= 1 and np.all(hi > lo)):

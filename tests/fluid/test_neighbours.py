@@ -23,7 +23,7 @@ def on_faces(nl, dim, rng, count):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("reach", [1, 2])
+@pytest.mark.parametrize("reach", [1, 2, 3])
 def test_random_and_face_points_match_brute_force(dim, reach):
     rng = np.random.default_rng(dim * 10 + reach)
     lo, hi, radius = np.zeros(dim), np.full(dim, 1.0), 0.25
