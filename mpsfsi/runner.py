@@ -47,7 +47,8 @@ class Result:
     steps : int
         Fluid steps when there is a fluid, else structure steps.
     timings : dict
-        Seconds spent per sub-model and phase.
+        Seconds spent per sub-model and phase (``MPSSolver.timings`` for the fluid,
+        with its list and AMG builds and PPE iterations).
     """
 
     scene: Scene
@@ -390,7 +391,7 @@ def _result(scene: Scene, model: Model, rec: _Recorder, wall_time: float, steps:
     """The :class:`Result` of the samples ``rec`` holds."""
     timings = {name: dict(s.timings) for name, s in model.structures.items()}
     if model.fluid is not None:
-        timings["fluid"] = dict(getattr(model.fluid, "timings", {}) or {})
+        timings["fluid"] = model.fluid.timings
     if model.coupling_record.iterations:
         its = np.asarray(model.coupling_record.iterations)
         timings["coupling"] = {"iterations_mean": float(its.mean()), "iterations_max": int(its.max()),
@@ -705,7 +706,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     best = (np.inf, 0)  # smallest residual norm and its iteration
 
     def back_to_t_n():
-        restore_fluid(f, fluid0)
+        restore_fluid(f, fluid0, totals=False)
         f._ppe._M, f._ppe.matrix = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
         for name, s in bodies.items():
             for k in fields:

@@ -96,6 +96,10 @@ def test_fluid_restart_is_bitwise_without_a_reused_hierarchy(tmp_path, monkeypat
         assert np.array_equal(getattr(full.model.fluid.particles, name), getattr(resumed.model.fluid.particles, name))
     assert np.array_equal(full.model.fluid.free_surface, resumed.model.fluid.free_surface)
     _assert_same_series(full, resumed)
+    # the run's totals carry over the interruption: the resumed run counts both sessions
+    counts = ("list_builds", "amg_builds", "ppe_iterations")
+    a, b = full.timings["fluid"], resumed.timings["fluid"]
+    assert {k: b[k] for k in counts} == {k: a[k] for k in counts} and a["amg_builds"] == 25
 
 
 def test_fluid_restart_with_a_reused_hierarchy_is_exact_to_rounding(tmp_path, monkeypatch):
@@ -154,6 +158,9 @@ def test_strongly_coupled_restart_is_bitwise(tmp_path, monkeypatch, sorted_amg):
     resumed = _interrupted_then_resumed(tmp_path, monkeypatch, scene, MPSSolver, n, position=13)
     assert checkpoint.read_checkpoint(checkpoint.checkpoints(tmp_path / "part")[0])[1]["quasi_newton"]
     assert list(resumed.model.coupling_record.iterations) == counts
+    # every coupling iteration's fluid step counts its PPE iterations, in both runs alike
+    assert resumed.timings["fluid"]["ppe_iterations"] == full.timings["fluid"]["ppe_iterations"]
+    assert full.timings["fluid"]["ppe_iterations"] > sum(counts)
     a, b = full.model.structures["gate"], resumed.model.structures["gate"]
     assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
     _assert_same_series(full, resumed)

@@ -27,7 +27,7 @@ class NeighbourList:
     reach : int
         Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
         The default 3 takes the candidates from a cube of 7^D cells, 2.33 list radii
-        wide, instead of 3 radii at reach 1 (in 3D 2.2 times fewer): one build of the
+        wide, instead of 3 radii at reach 1 (in 3D 2.1 times fewer): one build of the
         lists of the 3D set of 212,652 particles (radius 4.41 l0 with the skin, 263
         neighbours each) took 0.412 / 0.528 s at reach 3, 0.725 / 0.583 s at reach 1
         and 0.378 / 0.590 s at reach 2 (``python benchmarks/fluid_step.py``, two runs).

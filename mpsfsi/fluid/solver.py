@@ -76,6 +76,10 @@ def _blas_libraries() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+PHASES = ("neighbours", "density", "ppe_assembly", "ppe_solve", "rest")
+"""The phases of :meth:`MPSSolver.step` whose wall time it reports."""
+
+
 class MPSSolver:
     """Semi-implicit MPS fluid with wall, ghost and moving-boundary particles.
 
@@ -94,6 +98,12 @@ class MPSSolver:
     ----------
     time : float, s
     n_steps : int
+    timings : dict
+        Totals over the steps so far (and the sessions of a resumed run): seconds per
+        phase of :meth:`step` (``neighbours``, ``density``, ``ppe_assembly``,
+        ``ppe_solve``, ``rest``), ``ppe_iterations`` (Krylov iterations), and the
+        solver's counts ``list_builds`` (neighbour lists built) and ``amg_builds`` (AMG
+        hierarchies built), which a coupling iteration's return to t_n resets.
     grad, lap : LatticeConstants
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None
@@ -158,6 +168,8 @@ class MPSSolver:
         self._density = np.zeros(particles.n)
         self._list = NeighbourList(lo, hi, max(params.re_grad, params.re_lap) * l0, params.skin * l0)
         self._steps_since_sort = 0
+        self.phase_seconds = dict.fromkeys(PHASES, 0.0)
+        self.ppe_iterations = 0
         self._csr = ppe.CSRBuffers()
         self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
                                   ppe.amg_strength(self.lap.n0))
@@ -257,6 +269,12 @@ class MPSSolver:
         """
         return sk.max_speed(self._v, self._fluid)
 
+    @property
+    def timings(self) -> dict:
+        """Seconds per phase and counts of the costly events over the run (see the class docstring)."""
+        return {**self.phase_seconds, "list_builds": self._list.builds, "amg_builds": self._ppe.builds,
+                "ppe_iterations": self.ppe_iterations}
+
     def stable_dt(self) -> float:
         """Largest time step allowed, s.
 
@@ -342,7 +360,7 @@ class MPSSolver:
         re_grad, re_lap = P.re_grad * P.l0, P.re_lap * P.l0
         coef_grad = dim / self.grad.n0
         coef_lap = 2 * dim / (self.lap.lam * self.lap.n0)
-        timings = dict.fromkeys(("neighbours", "density", "ppe_assembly", "ppe_solve", "rest"), 0.0)
+        timings = dict.fromkeys(PHASES, 0.0)
         clock = time.perf_counter()
 
         def lap_time(phase):
@@ -498,6 +516,9 @@ class MPSSolver:
         self._steps_since_sort += 1
         self._check(self.n_steps)
         lap_time("rest")
+        for phase, seconds in timings.items():
+            self.phase_seconds[phase] += seconds
+        self.ppe_iterations += result.iterations
         return {"dt": dt, "ppe_iterations": result.iterations, "ppe_passes": passes, "ppe_residual": result.residual,
                 "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
                 "surface": int(self._surface.sum()), "timings": timings}

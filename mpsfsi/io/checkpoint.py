@@ -225,7 +225,8 @@ def fluid_state(f, matrix: bool = True) -> dict:
     -------
     dict
         Copies of the particle arrays, time, step counts, the positions the
-        neighbour lists were built at, the PPE's bookkeeping and ``amg_matrix``
+        neighbour lists were built at, the run's phase times and PPE iterations
+        (``MPSSolver.timings``), the PPE's bookkeeping and ``amg_matrix``
         (None when no hierarchy is held or ``matrix`` is false).
     """
     ppe = f._ppe
@@ -234,12 +235,13 @@ def fluid_state(f, matrix: bool = True) -> dict:
         "arrays": {name: getattr(f, name).copy() for name in _FLUID_ARRAYS},
         "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
         "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
+        "phase_seconds": dict(f.phase_seconds), "ppe_iterations": f.ppe_iterations,
         "ppe": {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS},
         "amg_matrix": ppe.matrix.copy() if held else None,
     }
 
 
-def restore_fluid(f, state: dict):
+def restore_fluid(f, state: dict, totals: bool = True):
     """Overwrite the dynamic state of ``f`` with ``state`` from :func:`fluid_state`.
 
     The neighbour lists are rebuilt from the positions they were built at (the
@@ -252,6 +254,10 @@ def restore_fluid(f, state: dict):
         The fluid solver to restore.
     state : dict
         State from :func:`fluid_state`.
+    totals : bool
+        Add the state's phase times and PPE iterations to the solver's
+        (``MPSSolver.timings``): a resumed run counts those of its earlier sessions,
+        while a coupling iteration that steps again from the state adds its own work.
 
     Returns
     -------
@@ -268,6 +274,10 @@ def restore_fluid(f, state: dict):
     if state["list_positions"] is not None:
         f._list.build(state["list_positions"])
     f._list.builds = state["list_builds"]
+    if totals:
+        for phase, seconds in state["phase_seconds"].items():
+            f.phase_seconds[phase] += seconds
+        f.ppe_iterations += state["ppe_iterations"]
     for name, value in state["ppe"].items():
         setattr(f._ppe, name, _copy(value))
     A = state["amg_matrix"]

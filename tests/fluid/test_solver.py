@@ -436,6 +436,23 @@ def test_energies_and_time_step():
     assert info["ppe_residual"] <= 2e-8 and info["ppe_iterations"] > 0
 
 
+def test_timings_total_the_steps():
+    """``MPSSolver.timings``: each phase's seconds and the PPE iterations summed over the steps,
+    with the solver's neighbour-list and AMG builds."""
+    l0 = 0.02
+    solver = MPSSolver(tank_with_water(2, l0, 0.1, 0.06, 0.1), MPSParams(l0=l0, dim=2, amg_reuse=3))
+    assert solver.timings == {"neighbours": 0.0, "density": 0.0, "ppe_assembly": 0.0, "ppe_solve": 0.0,
+                              "rest": 0.0, "list_builds": 0, "amg_builds": 0, "ppe_iterations": 0}
+    infos = [solver.step() for _ in range(7)]
+    totals = solver.timings
+    assert totals["ppe_iterations"] == sum(i["ppe_iterations"] for i in infos) > 0
+    for phase in infos[0]["timings"]:
+        assert totals[phase] == pytest.approx(sum(i["timings"][phase] for i in infos), rel=1e-12)
+        assert totals[phase] > 0
+    assert totals["amg_builds"] == sum(i["amg_rebuilt"] for i in infos) == 3      # steps 1, 4 and 7
+    assert totals["list_builds"] >= 1
+
+
 def test_probes_on_a_prescribed_field():
     l0 = 0.01
     block = fluid_block((0, 0), (0.3, 0.2), l0)
