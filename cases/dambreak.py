@@ -40,9 +40,10 @@ of a smooth floor from the law of the wall).
 
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is
-no data. To 0.4 s (``--set t_end=0.4``) the fine column loses a particle over the tank
-at 0.396 s, with the default ``headroom`` (``Fluid.headroom``, the tank's height); with
-``--set headroom=1.0`` it runs to 0.4 s."""
+no data. To 0.4 s (``--set t_end=0.4``) the water's run-up throws single particles high
+above the tank: the fine column, with the default ``headroom`` (``Fluid.headroom``, the
+tank's height), has reached 0.4 s in one round-off variant and lost a particle over the
+tank at 0.396 s in another (README); ``--set headroom=1.0`` gives it more room."""
 
 
 def scene(p: dict) -> Scene:
