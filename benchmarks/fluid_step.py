@@ -18,6 +18,7 @@ with the solver's row-block sweeps. BLAS runs one thread, as in the solver's ste
 import argparse
 import time
 
+import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
@@ -80,14 +81,21 @@ def density_pass(solver):
 
 def list_builds(solver, reaches=(1, 2, 3)):
     """Median time of one build of the solver's neighbour lists (its radius and skin, its
-    particles in their order) with cells 1 / reach of the list radius wide, for each reach."""
+    particles in their order, full lists for all) with cells 1 / reach of the list radius
+    wide, for each reach; and of the solver's own build (short lists for the ghosts) on
+    all threads and on one."""
     nl, x = solver._list, solver._x
     hi = nl.lo + nl.h * nl.dims[:x.shape[1]]
     times = {}
     for reach in reaches:
         lists = NeighbourList(nl.lo, hi, nl.radius, nl.skin, reach)
         lists.build(x)                                  # compilation, capacity
-        times[reach] = median_of(lambda: lists.build(x), 7)
+        times[f"reach {reach}"] = median_of(lambda: lists.build(x), 7)
+    times["the solver's"] = median_of(lambda: solver.build_lists(x), 7)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    times["the solver's on 1 thread"] = median_of(lambda: solver.build_lists(x), 7)
+    numba.set_num_threads(threads)
     return times
 
 
@@ -118,8 +126,8 @@ def main():
     builds = list_builds(last)
     print(f"\none build of the step's neighbour lists ({last.particles.n} particles, radius "
           f"{last.params.re_lap} + skin {last.params.skin} l0), cells 1 / reach of it wide: "
-          + ", ".join(f"reach {r} {t:.3f} s" for r, t in builds.items())
-          + f" (the solver's: {last._list.reach}); a list serves until a particle has moved skin / 2")
+          + ", ".join(f"{name} {t:.3f} s" for name, t in builds.items())
+          + f" (the solver's reach: {last._list.reach}); a list serves until a particle has moved skin / 2")
     t_density, pairs = density_pass(last)
     print(f"\nnumber density at r_e = {last.params.re_lap} l0 ({last.particles.n} particles, {pairs / last.particles.n:.0f} "
           f"neighbours each): {t_density * 1e3:.1f} ms, {t_density / pairs * 1e9:.2f} ns per interaction")

@@ -39,15 +39,26 @@ def row3(a, i):
 
 
 CHUNKS = 64
-"""Row chunks of the kernels that keep scratch arrays per chunk (:func:`list_distances2`);
-more than the threads, so that the chunks balance. A row's result does not depend on
-them."""
+"""Row chunks of the particle kernels (``for c in prange(CHUNKS)``, rows :func:`chunk`), which
+keep scratch arrays per chunk (:func:`list_distances2`); more than the threads, so that
+the chunks balance. A row's result does not depend on them."""
 
 
 @njit_inline
 def chunk(c, n):
-    """Rows [lo, hi) of chunk c of n rows."""
-    return c * n // CHUNKS, (c + 1) * n // CHUNKS
+    """Rows [lo, hi) of chunk c of n rows: the (c with its 6 bits reversed)-th of the
+    CHUNKS = 64 parts of the rows.
+
+    Numba gives each thread an equal, contiguous share of a prange's iterations; with
+    the chunks in bit-reversed order each share takes its rows from all over the range
+    (with two threads, the even and the odd 64ths). The particles are stored in cell
+    order, so that in a dam break the water (the costly rows) fills one end of the range:
+    with contiguous shares one thread did most of the work. The solver's neighbour-list
+    build of the 212,652-particle 3D set takes 0.347 s on two threads against 0.656 s on
+    one (``python benchmarks/fluid_step.py``).
+    """
+    b = ((c & 1) << 5) | ((c & 2) << 3) | ((c & 4) << 1) | ((c & 8) >> 1) | ((c & 16) >> 3) | ((c & 32) >> 5)
+    return b * n // CHUNKS, (b + 1) * n // CHUNKS
 
 
 @njit_inline
@@ -139,17 +150,23 @@ def bin_particles(x, lo, h, dims, nchunks, cell_of, cell_start, sorted_idx):
 
 
 @njit
-def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nbr, cnt):
-    """Neighbour lists: for each particle i, all j != i with |x_j - x_i| < radius.
+def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_idx, radius, short_radius, short,
+                     nbr, cnt):
+    """Neighbour lists: for each particle i, all j != i with |x_j - x_i| < radius
+    (< short_radius where ``short[i]``).
 
     Parameters
     ----------
     x : ndarray, shape (n, D), m
     dims, cell_of, cell_start, sorted_idx
         The grid and the output of :func:`bin_particles`.
-    reach : int
-        Cells searched on each side; the cell size times ``reach`` must be >= radius.
-    radius : float, m
+    reach, short_reach : int
+        Cells searched on each side; the cell size times ``reach`` must be >= radius,
+        times ``short_reach`` >= short_radius.
+    radius, short_radius : float, m
+    short : ndarray, shape (n,), bool
+        The particles whose lists reach ``short_radius`` only, searched over
+        ``short_reach`` cells (their list is a part of the full one, in the same order).
     nbr : ndarray, shape (n, capacity), int32, out
         ``nbr[i, :cnt[i]]`` are the neighbours of i, in cell order; capacity >= 1.
     cnt : ndarray, shape (n,), int32, out
@@ -163,35 +180,37 @@ def build_neighbours(x, dims, reach, cell_of, cell_start, sorted_idx, radius, nb
     """
     n = x.shape[0]
     cap = nbr.shape[1]
-    r2 = radius * radius
     overflow = 0
-    for i in prange(n):
-        c = cell_of[i]
-        cz = c % dims[2]
-        cy = (c // dims[2]) % dims[1]
-        cx = c // (dims[1] * dims[2])
-        # the searched cells along the last axis (z, or y in 2D) are consecutive in the
-        # cell index: their particles are one run of sorted_idx
-        if dims[2] > 1:
-            mid_lo, mid_hi, run_c, run_n = max(cy - reach, 0), min(cy + reach + 1, dims[1]), cz, dims[2]
-        else:
-            mid_lo, mid_hi, run_c, run_n = 0, 1, cy, dims[1]
-        lo, hi = max(run_c - reach, 0), min(run_c + reach + 1, run_n)
-        y0, y1, y2 = row3(x, i)
-        k = U(0)
-        for ax in range(max(cx - reach, 0), min(cx + reach + 1, dims[0])):
-            for ay in range(mid_lo, mid_hi):
-                base = (ax * dims[1] + ay) * dims[2]
-                for s in range(U(cell_start[base + lo]), U(cell_start[base + hi])):
-                    j = U(sorted_idx[s])
-                    t0, t1, t2 = row3(x, j)
-                    t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-                    # every candidate is written and kept if near: no branch to mispredict
-                    nbr[i, min(k, U(cap - 1))] = j
-                    k += U(t0 * t0 + t1 * t1 + t2 * t2 < r2) & U(j != U(i))
-        cnt[i] = k
-        if k >= U(cap):                 # the last slot took the candidates after a full list
-            overflow += 1
+    for ch in prange(CHUNKS):
+        first, end = chunk(ch, n)
+        for i in range(first, end):
+            r2, reach_i = (short_radius * short_radius, short_reach) if short[i] else (radius * radius, reach)
+            c = cell_of[i]
+            cz = c % dims[2]
+            cy = (c // dims[2]) % dims[1]
+            cx = c // (dims[1] * dims[2])
+            # the searched cells along the last axis (z, or y in 2D) are consecutive in the
+            # cell index: their particles are one run of sorted_idx
+            if dims[2] > 1:
+                mid_lo, mid_hi, run_c, run_n = max(cy - reach_i, 0), min(cy + reach_i + 1, dims[1]), cz, dims[2]
+            else:
+                mid_lo, mid_hi, run_c, run_n = 0, 1, cy, dims[1]
+            lo, hi = max(run_c - reach_i, 0), min(run_c + reach_i + 1, run_n)
+            y0, y1, y2 = row3(x, i)
+            k = U(0)
+            for ax in range(max(cx - reach_i, 0), min(cx + reach_i + 1, dims[0])):
+                for ay in range(mid_lo, mid_hi):
+                    base = (ax * dims[1] + ay) * dims[2]
+                    for s in range(U(cell_start[base + lo]), U(cell_start[base + hi])):
+                        j = U(sorted_idx[s])
+                        t0, t1, t2 = row3(x, j)
+                        t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
+                        # every candidate is written and kept if near: no branch to mispredict
+                        nbr[i, min(k, U(cap - 1))] = j
+                        k += U(t0 * t0 + t1 * t1 + t2 * t2 < r2) & U(j != U(i))
+            cnt[i] = k
+            if k >= U(cap):                 # the last slot took the candidates after a full list
+                overflow += 1
     return overflow
 
 

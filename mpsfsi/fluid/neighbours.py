@@ -26,6 +26,9 @@ class NeighbourList:
         Extra list radius; lists are rebuilt once a particle moved more than skin / 2.
     reach : int
         Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
+    short_radius : float, m, optional
+        The radius of the lists of the particles that :meth:`build` is told need no
+        more (``short``); default ``radius``. The lists serve every radius up to it.
         The default 3 takes the candidates from a cube of 7^D cells, 2.33 list radii
         wide, instead of 3 radii at reach 1 (in 3D 2.1 times fewer): one build of the
         lists of the 3D set of 212,652 particles (radius 4.41 l0 with the skin, 263
@@ -45,7 +48,7 @@ class NeighbourList:
         Number of builds so far.
     """
 
-    def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 3):
+    def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 3, short_radius: float | None = None):
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
         if not (radius > 0 and skin >= 0 and reach >= 1 and np.all(hi > lo)):
@@ -54,12 +57,17 @@ class NeighbourList:
         self.radius = float(radius)
         self.skin = float(skin)
         self.reach = int(reach)
+        self.short_radius = self.radius if short_radius is None else float(short_radius)
+        if not 0 < self.short_radius <= self.radius:
+            raise ValueError(f"NeighbourList: short_radius = {short_radius}: need 0 < short_radius <= radius = {radius}")
         list_radius = self.radius + self.skin
         # cells a hair wider than list_radius / reach, so rounding in the binning never
         # puts a neighbour one cell too far
         cells = np.maximum(np.floor((hi - lo) / (list_radius / reach * (1 + 1e-9))), 1).astype(np.int64)
         self.lo = lo
         self.h = (hi - lo) / cells
+        # the cells that hold the short lists' radius (a hair more, against the binning's rounding)
+        self._short_reach = min(self.reach, int(np.ceil((self.short_radius + self.skin) * (1 + 1e-9) / self.h.min())))
         self.dims = np.ones(3, np.int64)
         self.dims[:len(cells)] = cells
         self.nbr = np.zeros((0, 0), np.int32)
@@ -70,13 +78,16 @@ class NeighbourList:
         self.builds = 0
         self._x_ref = None
 
-    def build(self, x: np.ndarray) -> None:
+    def build(self, x: np.ndarray, short: np.ndarray | None = None) -> None:
         """Rebuild the lists for positions ``x``, growing their capacity as needed.
 
         Parameters
         ----------
         x : ndarray, shape (n, D), m
             Particle positions.
+        short : ndarray, shape (n,), bool, optional
+            The particles whose lists need reach ``short_radius`` only (of the full list,
+            the pairs within it, in the same order); default none.
 
         Raises
         ------
@@ -95,8 +106,9 @@ class NeighbourList:
         while True:
             if len(self.nbr) != n:
                 self.nbr = np.empty((n, max(self.nbr.shape[1], 8)), np.int32)
-            overflow = nk.build_neighbours(x, self.dims, self.reach, cell_of, cell_start, self.cell_order,
-                                           self.radius + self.skin, self.nbr, self.cnt)
+            overflow = nk.build_neighbours(x, self.dims, self.reach, self._short_reach, cell_of, cell_start,
+                                           self.cell_order, self.radius + self.skin, self.short_radius + self.skin,
+                                           np.zeros(n, np.bool_) if short is None else short, self.nbr, self.cnt)
             if not overflow:
                 break
             self.nbr = np.empty((n, int(self.cnt.max() * 1.2) + 4), np.int32)
@@ -147,7 +159,8 @@ class NeighbourList:
         x : ndarray, shape (n, D), m
             Particle positions.
         radius : float, m
-            Interaction radius, at most ``self.radius``.
+            Interaction radius, at most ``self.radius`` (``self.short_radius`` where the
+            lists were built with short ones).
 
         Returns
         -------

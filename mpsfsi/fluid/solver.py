@@ -166,7 +166,9 @@ class MPSSolver:
         self._moving_ids = particles.indices(*MOVING_KINDS)
         self._surface = np.zeros(particles.n, bool)
         self._density = np.zeros(particles.n)
-        self._list = NeighbourList(lo, hi, max(params.re_grad, params.re_lap) * l0, params.skin * l0)
+        radius = max(params.re_grad, params.re_lap) * l0
+        self._list = NeighbourList(lo, hi, radius, params.skin * l0,
+                                   short_radius=min((params.re_grad + self.COLLISION_MARGIN) * l0, radius))
         self._steps_since_sort = 0
         self.phase_seconds = dict.fromkeys(PHASES, 0.0)
         self.ppe_iterations = 0
@@ -322,10 +324,22 @@ class MPSSolver:
             self._index_kinds()
             self._steps_since_sort = 0
         try:
-            self._list.build(self._x)
+            self.build_lists(self._x)
         except ValueError:
             self._check(self.n_steps + 1)      # names the particle in the caller's numbering
             raise
+
+    def build_lists(self, x: np.ndarray) -> None:
+        """Build the neighbour lists: the full radius for the PPE members; the gradient's
+        (plus the collisions' margin) for the others (ghosts), which only the restricted
+        lists of the gradient's radius read.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, D), m
+            Positions in the solver's internal (cell-sorted) order.
+        """
+        self._list.build(x, short=~self._member)
 
     @_one_blas_thread
     def step(self, dt: float | None = None) -> dict:

@@ -272,7 +272,7 @@ def restore_fluid(f, state: dict, totals: bool = True):
     f._index_kinds()
     f.time, f.n_steps, f._steps_since_sort = state["time"], state["n_steps"], state["steps_since_sort"]
     if state["list_positions"] is not None:
-        f._list.build(state["list_positions"])
+        f.build_lists(state["list_positions"])
     f._list.builds = state["list_builds"]
     if totals:
         for phase, seconds in state["phase_seconds"].items():

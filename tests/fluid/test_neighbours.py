@@ -57,6 +57,29 @@ def test_hypothesis_matches_brute_force(seed, dim, n, radius, skin):
     assert [set(sub[i, :cnt[i]]) for i in range(len(x))] == brute_force(x, radius)
 
 
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dim=st.sampled_from([2, 3]), n=st.integers(1, 150),
+       radius=st.floats(0.1, 0.5), fraction=st.floats(0.05, 1.0), skin=st.floats(0.0, 0.1))
+def test_short_lists_hold_the_pairs_within_their_radius(seed, dim, n, radius, fraction, skin):
+    """Particles built ``short`` list the pairs within short_radius + skin (searched over fewer
+    cells), the others within radius + skin; restrictions to short_radius are exact for all."""
+    rng = np.random.default_rng(seed)
+    short_radius = fraction * radius
+    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin, short_radius=short_radius)
+    x = np.concatenate([rng.uniform(0, 1, (n, dim)), on_faces(nl, dim, rng, 10)])
+    short = rng.random(len(x)) < 0.5
+    nl.build(x, short=short)
+    full, near = brute_force(x, radius + skin), brute_force(x, short_radius + skin)
+    assert listed(nl) == [near[i] if short[i] else full[i] for i in range(len(x))]
+    sub, cnt = nl.restrict(x, short_radius)
+    assert [set(sub[i, :cnt[i]]) for i in range(len(x))] == brute_force(x, short_radius)
+
+
+def test_a_short_radius_beyond_the_radius_is_refused():
+    with pytest.raises(ValueError, match="short_radius = 0.3: need 0 < short_radius <= radius = 0.2"):
+        NeighbourList(np.zeros(2), np.ones(2), 0.2, short_radius=0.3)
+
+
 def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 1, (400, 2))
