@@ -5,7 +5,8 @@ cached on disk, IEEE-strict arithmetic (``fastmath=False``) so that results do n
 depend on the compiler's reassociation. ``njit_inline`` compiles the small scalar
 helpers (the kernel function W of Eq 3) that the kernels call. ``U`` casts particle
 and row indices read from arrays: Numba indexes with an unsigned integer without its
-negative-index wraparound test, a compare and a select per access.
+negative-index wraparound test, a compare and a select per access. ``spread`` orders
+the 64 row chunks of a kernel's ``prange`` so that every thread's share spans all rows.
 """
 import functools
 
@@ -16,3 +17,18 @@ njit = functools.partial(numba.njit, parallel=True, cache=True, fastmath=False)
 njit_inline = functools.partial(numba.njit, cache=True, fastmath=False, inline="always")
 prange = numba.prange
 U = np.uint64
+
+
+@njit_inline
+def spread(c):
+    """Chunk c of 64 with its 6 bits reversed: the chunk that the c-th iteration of a
+    ``prange`` over 64 row chunks takes.
+
+    Numba gives each thread an equal, contiguous share of a prange's iterations; in this
+    order each share takes chunks from all over the rows (with two threads, the even and
+    the odd ones). The particles are stored in cell order, so that in a dam break the
+    water (the costly rows, and the PPE's full ones) fills one end of the range: with
+    contiguous shares one thread did most of the work. A row's result and the order of
+    the chunks' partial sums do not depend on it.
+    """
+    return ((c & 1) << 5) | ((c & 2) << 3) | ((c & 4) << 1) | ((c & 8) >> 1) | ((c & 16) >> 3) | ((c & 32) >> 5)

@@ -13,7 +13,7 @@ in two interleaved partial sums, whose additions do not wait on each other.
 import numba
 import numpy as np
 
-from ._jit import U, njit, njit_inline, prange
+from ._jit import U, njit, njit_inline, prange, spread
 
 
 @njit_inline
@@ -94,27 +94,35 @@ def matvec(indptr, indices, data, x, y):
     x : ndarray, shape (k,)
     y : ndarray, shape (m,), out
     """
-    for i in prange(len(y)):
-        y[i] = row_dot(indptr, indices, data, x, U(i))
+    for c in prange(SUM_CHUNKS):
+        lo, hi = _sum_chunk(spread(c), len(y))
+        for i in range(lo, hi):
+            y[i] = row_dot(indptr, indices, data, x, i)
 
 
 @njit
 def matvec_add(indptr, indices, data, x, y):
     """y += A x (shapes as in :func:`matvec`; y in/out)."""
-    for i in prange(len(y)):
-        y[i] += row_dot(indptr, indices, data, x, U(i))
+    for c in prange(SUM_CHUNKS):
+        lo, hi = _sum_chunk(spread(c), len(y))
+        for i in range(lo, hi):
+            y[i] += row_dot(indptr, indices, data, x, i)
 
 
 @njit
 def residual(indptr, indices, data, x, b, r):
     """r = b - A x for a square A (x, b, r of shape (m,); r out)."""
-    for i in prange(len(r)):
-        r[i] = b[i] - row_dot(indptr, indices, data, x, U(i))
+    for c in prange(SUM_CHUNKS):
+        lo, hi = _sum_chunk(spread(c), len(r))
+        for i in range(lo, hi):
+            r[i] = b[i] - row_dot(indptr, indices, data, x, i)
 
 
 SUM_CHUNKS = 64
-"""Index chunks of the dot products below: each chunk sums its part, then the chunks add
-up in order, so that a dot product does not depend on the number of threads."""
+"""Row chunks of the products and dot products below, taken in the order of
+``mpsfsi._jit.spread`` (each thread's share spans all rows, so that PPE rows of the water
+at one end do not load one thread); a dot product sums each chunk's part, then the chunks
+in order, so that it does not depend on the number of threads."""
 
 
 @njit_inline
@@ -138,12 +146,12 @@ def matvec_dot(indptr, indices, data, x, y):
     """y = A x, and return x . y (x, y of shape (m,) for a square A; y out)."""
     partial = np.zeros(SUM_CHUNKS)
     for c in prange(SUM_CHUNKS):
-        s = 0.0
-        lo, hi = _sum_chunk(c, len(y))
+        s, k = 0.0, spread(c)
+        lo, hi = _sum_chunk(k, len(y))
         for i in range(lo, hi):
             y[i] = row_dot(indptr, indices, data, x, i)
             s += x[i] * y[i]
-        partial[c] = s
+        partial[k] = s
     return _in_order(partial)
 
 

@@ -10,7 +10,7 @@ Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in
 import numba
 import numpy as np
 
-from .._jit import U, njit, njit_inline, prange
+from .._jit import U, njit, njit_inline, prange, spread
 
 BAD_POSITION = 1
 """Status of :func:`bin_particles`: a position is NaN or infinite."""
@@ -46,18 +46,12 @@ the chunks balance. A row's result does not depend on them."""
 
 @njit_inline
 def chunk(c, n):
-    """Rows [lo, hi) of chunk c of n rows: the (c with its 6 bits reversed)-th of the
-    CHUNKS = 64 parts of the rows.
-
-    Numba gives each thread an equal, contiguous share of a prange's iterations; with
-    the chunks in bit-reversed order each share takes its rows from all over the range
-    (with two threads, the even and the odd 64ths). The particles are stored in cell
-    order, so that in a dam break the water (the costly rows) fills one end of the range:
-    with contiguous shares one thread did most of the work. The solver's neighbour-list
-    build of the 212,652-particle 3D set takes 0.347 s on two threads against 0.656 s on
-    one (``python benchmarks/fluid_step.py``).
+    """Rows [lo, hi) of chunk ``spread(c)`` of the CHUNKS = 64 parts of n rows: each
+    thread's share of ``prange(CHUNKS)`` spans all rows (``mpsfsi._jit.spread``). The
+    solver's neighbour-list build of the 212,652-particle 3D set takes 0.347 s on two
+    threads against 0.656 s on one (``python benchmarks/fluid_step.py``).
     """
-    b = ((c & 1) << 5) | ((c & 2) << 3) | ((c & 4) << 1) | ((c & 8) >> 1) | ((c & 16) >> 3) | ((c & 32) >> 5)
+    b = spread(c)
     return b * n // CHUNKS, (b + 1) * n // CHUNKS
 
 
