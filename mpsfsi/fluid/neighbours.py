@@ -26,14 +26,14 @@ class NeighbourList:
         Extra list radius; lists are rebuilt once a particle moved more than skin / 2.
     reach : int
         Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
-    short_radius : float, m, optional
-        The radius of the lists of the particles that :meth:`build` is told need no
-        more (``short``); default ``radius``. The lists serve every radius up to it.
         The default 3 takes the candidates from a cube of 7^D cells, 2.33 list radii
         wide, instead of 3 radii at reach 1 (in 3D 2.1 times fewer): one build of the
         lists of the 3D set of 212,652 particles (radius 4.41 l0 with the skin, 263
         neighbours each) took 0.412 / 0.528 s at reach 3, 0.725 / 0.583 s at reach 1
         and 0.378 / 0.590 s at reach 2 (``python benchmarks/fluid_step.py``, two runs).
+    short_radius : float, m, optional
+        The radius of the lists of the particles that :meth:`build` is told need no
+        more (``short``); default ``radius``. The lists serve every radius up to it.
 
     Attributes
     ----------

@@ -170,8 +170,8 @@ class MPSSolver:
         self._list = NeighbourList(lo, hi, radius, params.skin * l0,
                                    short_radius=min((params.re_grad + self.COLLISION_MARGIN) * l0, radius))
         self._steps_since_sort = 0
-        self.phase_seconds = dict.fromkeys(PHASES, 0.0)
-        self.ppe_iterations = 0
+        self._phase_seconds = dict.fromkeys(PHASES, 0.0)
+        self._ppe_iterations = 0
         self._csr = ppe.CSRBuffers()
         self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
                                   ppe.amg_strength(self.lap.n0))
@@ -274,8 +274,8 @@ class MPSSolver:
     @property
     def timings(self) -> dict:
         """Seconds per phase and counts of the costly events over the run (see the class docstring)."""
-        return {**self.phase_seconds, "list_builds": self._list.builds, "amg_builds": self._ppe.builds,
-                "ppe_iterations": self.ppe_iterations}
+        return {**self._phase_seconds, "list_builds": self._list.builds, "amg_builds": self._ppe.builds,
+                "ppe_iterations": self._ppe_iterations}
 
     def stable_dt(self) -> float:
         """Largest time step allowed, s.
@@ -531,8 +531,8 @@ class MPSSolver:
         self._check(self.n_steps)
         lap_time("rest")
         for phase, seconds in timings.items():
-            self.phase_seconds[phase] += seconds
-        self.ppe_iterations += result.iterations
+            self._phase_seconds[phase] += seconds
+        self._ppe_iterations += result.iterations
         return {"dt": dt, "ppe_iterations": result.iterations, "ppe_passes": passes, "ppe_residual": result.residual,
                 "unknowns": len(inner), "amg_rebuilt": result.rebuilt,
                 "surface": int(self._surface.sum()), "timings": timings}

@@ -235,7 +235,7 @@ def fluid_state(f, matrix: bool = True) -> dict:
         "arrays": {name: getattr(f, name).copy() for name in _FLUID_ARRAYS},
         "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
         "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
-        "phase_seconds": dict(f.phase_seconds), "ppe_iterations": f.ppe_iterations,
+        "phase_seconds": dict(f._phase_seconds), "ppe_iterations": f._ppe_iterations,
         "ppe": {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS},
         "amg_matrix": ppe.matrix.copy() if held else None,
     }
@@ -276,8 +276,8 @@ def restore_fluid(f, state: dict, totals: bool = True):
     f._list.builds = state["list_builds"]
     if totals:
         for phase, seconds in state["phase_seconds"].items():
-            f.phase_seconds[phase] += seconds
-        f.ppe_iterations += state["ppe_iterations"]
+            f._phase_seconds[phase] += seconds
+        f._ppe_iterations += state["ppe_iterations"]
     for name, value in state["ppe"].items():
         setattr(f._ppe, name, _copy(value))
     A = state["amg_matrix"]
