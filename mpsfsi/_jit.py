@@ -19,10 +19,15 @@ prange = numba.prange
 U = np.uint64
 
 
+CHUNKS = 64
+"""Row chunks of the parallel kernels' ``prange`` loops (the particle kernels' and the sparse
+products'), taken in the order of :func:`spread`, which is written for 64."""
+
+
 @njit_inline
 def spread(c):
-    """Chunk c of 64 with its 6 bits reversed: the chunk that the c-th iteration of a
-    ``prange`` over 64 row chunks takes.
+    """Chunk c of CHUNKS = 64 with its 6 bits reversed: the chunk that the c-th iteration
+    of a ``prange`` over the row chunks takes.
 
     Numba gives each thread an equal, contiguous share of a prange's iterations; in this
     order each share takes chunks from all over the rows (with two threads, the even and

@@ -13,7 +13,7 @@ in two interleaved partial sums, whose additions do not wait on each other.
 import numba
 import numpy as np
 
-from ._jit import U, njit, njit_inline, prange, spread
+from ._jit import CHUNKS, U, njit, njit_inline, prange, spread
 
 
 @njit_inline
@@ -118,7 +118,7 @@ def residual(indptr, indices, data, x, b, r):
             r[i] = b[i] - row_dot(indptr, indices, data, x, i)
 
 
-SUM_CHUNKS = 64
+SUM_CHUNKS = CHUNKS
 """Row chunks of the products and dot products below, taken in the order of
 ``mpsfsi._jit.spread`` (each thread's share spans all rows, so that PPE rows of the water
 at one end do not load one thread); a dot product sums each chunk's part, then the chunks

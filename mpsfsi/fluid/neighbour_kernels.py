@@ -10,7 +10,7 @@ Cells are indexed ``(cx * dims[1] + cy) * dims[2] + cz`` with ``dims[2] = 1`` in
 import numba
 import numpy as np
 
-from .._jit import U, njit, njit_inline, prange, spread
+from .._jit import CHUNKS, U, njit, njit_inline, prange, spread
 
 BAD_POSITION = 1
 """Status of :func:`bin_particles`: a position is NaN or infinite."""
@@ -38,16 +38,11 @@ def row3(a, i):
     return a[i, 0], (a[i, 1] if m > 1 else 0.0), (a[i, 2] if m > 2 else 0.0)
 
 
-CHUNKS = 64
-"""Row chunks of the particle kernels (``for c in prange(CHUNKS)``, rows :func:`chunk`), which
-keep scratch arrays per chunk (:func:`list_distances2`); more than the threads, so that
-the chunks balance. A row's result does not depend on them."""
-
-
 @njit_inline
 def chunk(c, n):
-    """Rows [lo, hi) of chunk ``spread(c)`` of the CHUNKS = 64 parts of n rows: each
-    thread's share of ``prange(CHUNKS)`` spans all rows (``mpsfsi._jit.spread``). The
+    """Rows [lo, hi) of chunk ``spread(c)`` of the CHUNKS = 64 parts of n rows (``mpsfsi._jit``;
+    the particle kernels loop ``for c in prange(CHUNKS)`` and keep scratch arrays per
+    chunk, :func:`list_distances2`): each thread's share spans all rows. The
     solver's neighbour-list build of the 212,652-particle 3D set takes 0.347 s on two
     threads against 0.656 s on one (``python benchmarks/fluid_step.py``).
     """
