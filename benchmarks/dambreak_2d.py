@@ -12,9 +12,15 @@ AMG builds and the AMG levels of the last PPE.
 
 Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, in a
 4L tank, at l0 = L / N for each N given; runs to the last experimental time
-(t sqrt(2 g / L) = 3.096) and prints the RMS of the front position x / L
-(``surge_front``) against ``koshizuka_oka1996_exp_front_pysph.csv`` at the
-experiment's times, with no time shift, and the wall time.
+(t sqrt(2 g / L) = 3.096) at the CFL step, records the front (``surge_front``) after
+every step and prints the case's ``front_rms`` (``cases.dambreak.front_rms``: the RMS
+of x / L against ``koshizuka_oka1996_exp_front_pysph.csv`` at the experiment's times,
+no time shift), the fastest fluid particle over the steps and the wall time. With
+``--seeds K`` each N runs K round-off variants: seed 0 from the lattice, seed k > 0
+with the fluid particles moved by 1e-9 l0 (normal, seed k). The flow amplifies such
+differences (a run's front RMS moves by about 0.01 with the pressure solve's
+round-off), so a change of the model is judged by the variants' mean and spread;
+the fastest particle shows the kicks that single particles take in some variants.
 
 Tolerance (``--tolerances 1e-8 1e-5``): runs the L = 1 m column to ``--t-end``, then
 solves its last PPE again from p = 0, to each relative residual given and to 1e-12,
@@ -22,7 +28,7 @@ and prints the AMG-CG iterations and the largest pressure difference from the 1e
 solution, relative to rho g 2L (the column's floor pressure).
 
     python benchmarks/dambreak_2d.py [--t-end 0.05] [--l0 0.01] [--courant 0.2] [--repeat 3]
-    python benchmarks/dambreak_2d.py --accuracy 20 40 [--courant 0.2]
+    python benchmarks/dambreak_2d.py --accuracy 20 40 [--seeds 6] [--courant 0.2]
     python benchmarks/dambreak_2d.py --tolerances 1e-8 1e-6 1e-5 1e-4 --t-end 0.15
     python benchmarks/dambreak_2d.py --t-end 0.05 --set re_lap=4.01 --set gradient=paper
 
@@ -36,16 +42,21 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.dambreak import FLUID
+from cases.dambreak import FLUID, G, front_rms
 from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe, surge_front
+from mpsfsi.fluid.particles import FLUID as FLUID_KIND
 
 EXPERIMENT = str(Path(__file__).parents[1] / "cases" / "data" / "koshizuka_oka1996_exp_front_pysph.csv")
 
 
-def dam_break(L: float, l0: float, courant: float, overrides: dict) -> MPSSolver:
-    """Column L x 2L at the left of a tank 4L long and 3L high (inner box)."""
+def dam_break(L: float, l0: float, courant: float, overrides: dict, seed: int = 0) -> MPSSolver:
+    """Column L x 2L at the left of a tank 4L long and 3L high (inner box); for seed > 0
+    the fluid particles moved off the lattice by 1e-9 l0 (normal, that seed)."""
     tank = ((0.0, 0.0), (4 * L, 3 * L))
     parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (L, 2 * L), l0, tank=tank))
+    if seed > 0:
+        water = parts.kind == FLUID_KIND
+        parts.x[water] += 1e-9 * l0 * np.random.default_rng(seed).standard_normal(parts.x[water].shape)
     return MPSSolver(parts, MPSParams(l0=l0, dim=2, **{**FLUID, "courant": courant, **overrides}))
 
 
@@ -91,23 +102,31 @@ def speed(args):
 
 
 def accuracy(args):
-    t_ref, x_ref = np.loadtxt(args.experiment, delimiter=",", skiprows=1).T
-    L, g = 0.146, 9.81
-    scale = math.sqrt(2 * g / L)                    # t* = t sqrt(2 g / L)
-    print(f"{'L/l0':>5} {'fluid':>6} {'steps':>6} {'wall (s)':>9} {'RMS x/L':>8}   x/L at the experiment's t*")
+    L = 0.146
+    t_end = np.loadtxt(args.experiment, delimiter=",", skiprows=1)[-1, 0] / math.sqrt(2 * G / L)
+    print(f"{'L/l0':>5} {'seed':>4} {'fluid':>6} {'steps':>6} {'wall (s)':>9} {'RMS x/L':>8} {'fastest (m/s)':>14}")
     for n in args.accuracy:
         l0 = L / n
-        solver = dam_break(L, l0, args.courant, parse_overrides(args.set))
-        t0 = time.perf_counter()
-        front = []
-        for t in t_ref / scale:
-            solver.run(t)
-            front.append(surge_front(solver.particles, l0) / L)
-        wall = time.perf_counter() - t0
-        rms = float(np.sqrt(np.mean((np.array(front) - x_ref) ** 2)))
-        print(f"{n:>5} {solver.particles.count(0):>6} {solver.n_steps:>6} {wall:>9.1f} {rms:>8.3f}   "
-              + " ".join(f"{f:.2f}" for f in front))
-    print("experiment:" + " " * 34 + " ".join(f"{f:.2f}" for f in x_ref))
+        rms, fastest = [], []
+        for seed in range(args.seeds):
+            solver = dam_break(L, l0, args.courant, parse_overrides(args.set), seed)
+            t, x, top = [0.0], [surge_front(solver.particles, l0)], [0.0]
+
+            def record(s, info):
+                t.append(s.time)
+                x.append(surge_front(s.particles, l0))
+                top.append(s.max_speed())
+
+            t0 = time.perf_counter()
+            solver.run(t_end, record)
+            wall = time.perf_counter() - t0
+            rms.append(front_rms(np.array(t), np.array(x), L, Path(args.experiment).name))
+            fastest.append(max(top))
+            print(f"{n:>5} {seed:>4} {solver.particles.count(0):>6} {solver.n_steps:>6} {wall:>9.1f} "
+                  f"{rms[-1]:>8.3f} {fastest[-1]:>14.2f}")
+        if args.seeds > 1:
+            print(f"{n:>5}  all: front RMS mean {np.mean(rms):.3f}, standard deviation {np.std(rms, ddof=1):.3f}; "
+                  f"fastest particle median {np.median(fastest):.2f} m/s, largest {max(fastest):.2f} m/s")
 
 
 def tolerances(args):
@@ -131,8 +150,9 @@ def main():
     ap.add_argument("--l0", type=float, default=0.01, help="particle spacing, m")
     ap.add_argument("--courant", type=float, default=FLUID["courant"], help="Courant number of Eq 20")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs (speed): their median is reported")
-    ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment")
+    ap.add_argument("--experiment", default=EXPERIMENT, help="CSV t*, x/L of the experiment (a file of cases/data)")
     ap.add_argument("--accuracy", type=int, nargs="+", metavar="N", help="run the accuracy study at l0 = L / N")
+    ap.add_argument("--seeds", type=int, default=1, help="round-off variants per N (accuracy study)")
     ap.add_argument("--tolerances", type=float, nargs="+", metavar="TOL",
                     help="solve the last PPE at these relative residuals (tolerance study)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",

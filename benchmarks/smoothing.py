@@ -1,7 +1,8 @@
 """The PPE's smoothing kernels on a PPE in cache and one from memory (prints, asserts nothing).
 
 Times, interleaved, the Gauss-Seidel sweeps of ``mpsfsi.sparse`` in one row block per
-thread (forward; backward), the fused pre-smoothing from zero with its residual
+thread (forward; backward; in blocks of about equal entries, ``sparse.row_blocks``, as the
+solver's, and in blocks of equal rows), the fused pre-smoothing from zero with its residual
 (``gauss_seidel_from_zero``), the forward sweep followed by the residual, and one
 product, on two PPEs: the 2D dam break of ``dambreak_2d.py`` after 30 steps (a matrix
 that fits the cache) and the 3D dam break of ``fluid_step.py``'s 1e5-particle set after
@@ -40,17 +41,21 @@ def ppe_3d():
 def kernels(A, b, blocks):
     """The timed calls on A (its rows split at the diagonal) and b."""
     mid, inv_diag = sparse.split_rows(A)
+    starts = sparse.row_blocks(A, blocks)
+    equal_rows = np.arange(blocks + 1) * A.shape[0] // blocks
     x, r, scratch = np.zeros_like(b), np.empty_like(b), np.empty_like(b)
 
     def sweep_and_residual():
         x[:] = 0.0
-        sparse.gauss_seidel(A, inv_diag, x, b, blocks, False, scratch)
+        sparse.gauss_seidel(A, inv_diag, x, b, starts, False, scratch)
         sparse.residual(A, x, b)
 
     return {
-        "forward sweep": lambda: sparse.gauss_seidel(A, inv_diag, x, b, blocks, False, scratch),
-        "backward sweep": lambda: sparse.gauss_seidel(A, inv_diag, x, b, blocks, True, scratch),
-        "fused pre-smoothing": lambda: sparse.gauss_seidel_from_zero(A, mid, inv_diag, b, blocks, x, r),
+        "forward sweep": lambda: sparse.gauss_seidel(A, inv_diag, x, b, starts, False, scratch),
+        "backward sweep": lambda: sparse.gauss_seidel(A, inv_diag, x, b, starts, True, scratch),
+        "forward, equal rows": lambda: sparse.gauss_seidel(A, inv_diag, x, b, equal_rows, False, scratch),
+        "backward, equal rows": lambda: sparse.gauss_seidel(A, inv_diag, x, b, equal_rows, True, scratch),
+        "fused pre-smoothing": lambda: sparse.gauss_seidel_from_zero(A, mid, inv_diag, b, starts, x, r),
         "sweep + residual": sweep_and_residual,
         "product": lambda: sparse.matvec(A, b, out=r),
     }

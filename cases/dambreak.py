@@ -20,7 +20,7 @@ DATA = Path(__file__).parent / "data"
 G = 9.81
 
 FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin",
-             wall_pressure="ppe", shifting=0.0, wall_friction="viscous")
+             wall_pressure="ppe", shifting=1e-3, wall_friction="viscous")
 """The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
 times the same fluid."""
 _BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, headroom=3 * 0.146, **FLUID)
@@ -37,6 +37,16 @@ paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surfac
 t = 0.096 s at L/40 (pressure growing 6.5x per step); this pair reached 0.4 s at
 L/20 and L/40. ``wall_friction`` is ``MPSParams.wall_friction`` ('log-law': the shear
 of a smooth floor from the law of the wall).
+
+Particle shifting (``MPSParams.shifting`` 1e-3, as in the hydrostatic cases) keeps the
+particles from bunching: without it, single particles pressed against a neighbour at
+about half a spacing were thrown out at 7-16 m/s (the flow runs at 2.5-5 m/s) in some
+round-off variants of the column (the fine preset: 16.5 m/s at t = 0.155 s), and such a
+kick shortens every later CFL step. Over five variants each
+(``python benchmarks/dambreak_2d.py --accuracy 20 40 --seeds 5 [--set shifting=0]``) the
+front RMS is the same with it (L/20 0.296 +- 0.001 against 0.298 +- 0.003, L/40 0.335
++- 0.003 against 0.339 +- 0.006) and the fastest particle up to the last experimental
+time at most 4.54 m/s against 7.00 m/s at L/40.
 
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is

@@ -39,7 +39,8 @@ class _Level:
     """One level of the cycle: its matrix A, prolongation P, restriction R and smoothing.
 
     ``blocks`` (CSR A only): forward block Gauss-Seidel before the coarse correction and
-    backward after; otherwise PyAMG's ``pre`` and ``post`` smoothers.
+    backward after, in that many row blocks of about equal entries (``sparse.row_blocks``);
+    otherwise PyAMG's ``pre`` and ``post`` smoothers.
     """
 
     FUSED_MAX_NNZ = 2_000_000
@@ -52,7 +53,7 @@ class _Level:
 
     def __init__(self, A, P, R, pre, post, blocks: int | None):
         self.A, self.P, self.R = A, P, R
-        self.blocks = blocks if sparse.is_csr(A) else None
+        self.blocks = sparse.row_blocks(A, blocks) if blocks is not None and sparse.is_csr(A) else None
         if self.blocks is None:
             self.pre, self.post = pre, post
         else:
@@ -90,15 +91,14 @@ class VCycle:
         M symmetric, as CG needs.
     blocks : int, optional
         Smooth the scalar (CSR) levels by one forward sweep of Gauss-Seidel in this many
-        row blocks before the coarse correction and one backward sweep after
+        row blocks (of about equal entries, :func:`mpsfsi.sparse.row_blocks`) before the
+        coarse correction and one backward sweep after
         (``csr_kernels.gauss_seidel``, the blocks in parallel; symmetric). With 1 block
         it is PyAMG's ``gauss_seidel`` forward and backward pair. Block levels (BSR)
         keep the hierarchy's smoothers.
     """
 
     def __init__(self, ml: pyamg.MultilevelSolver, blocks: int | None = None):
-        if blocks is not None and not (isinstance(blocks, (int, np.integer)) and blocks >= 1):
-            raise ValueError(f"blocks = {blocks!r}: must be an integer >= 1 (row blocks of a Gauss-Seidel sweep)")
         self.ml, self.blocks = ml, blocks
         self.levels = [_Level(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother,
                               lv.postsmoother, blocks) for lv in ml.levels[:-1]]
@@ -219,7 +219,7 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
     improve_sweeps : int
         Symmetric sweep pairs that relax the near-null vector (0: none).
     blocks : int
-        Row blocks of those sweeps (:func:`mpsfsi.sparse.gauss_seidel`).
+        Row blocks of those sweeps (:func:`mpsfsi.sparse.row_blocks`, :func:`mpsfsi.sparse.gauss_seidel`).
     coarse_solver : str
         Solver of the coarsest level: 'splu', :class:`SparseLU`; else PyAMG's
         (e.g. 'pinv': a dense pseudo-inverse, for a few rows).
@@ -238,10 +238,10 @@ def smoothed_aggregation(A: sp.csr_matrix, theta: float, max_coarse: int, omega:
         aggregates, _ = pyamg.aggregation.standard_aggregation(C)
         if not levels and improve_sweeps:
             x, zero, scratch = np.ones(A.shape[0]), np.zeros(A.shape[0]), np.empty(A.shape[0])
-            inv_diag = sparse.inverse_diagonal(A)
+            inv_diag, starts = sparse.inverse_diagonal(A), sparse.row_blocks(A, blocks)
             for _ in range(improve_sweeps):
-                sparse.gauss_seidel(A, inv_diag, x, zero, blocks, False, scratch)
-                sparse.gauss_seidel(A, inv_diag, x, zero, blocks, True, scratch)
+                sparse.gauss_seidel(A, inv_diag, x, zero, starts, False, scratch)
+                sparse.gauss_seidel(A, inv_diag, x, zero, starts, True, scratch)
             B = x[:, None]
         T, B = pyamg.aggregation.fit_candidates(aggregates, B)
         T = T.tocsr()

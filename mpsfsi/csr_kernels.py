@@ -199,10 +199,11 @@ def abs_row_sums(indptr, indices, data, out):
 
 
 @njit
-def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old):
-    """One Gauss-Seidel sweep for A x = b in ``blocks`` row blocks, the blocks in parallel.
+def gauss_seidel(indptr, indices, data, inv_diag, x, b, starts, backward, x_old):
+    """One Gauss-Seidel sweep for A x = b in row blocks, the blocks in parallel.
 
-    The rows are cut into ``blocks`` contiguous blocks of equal size. Within a block
+    Block k holds the rows starts[k] <= i < starts[k + 1] (``sparse.row_blocks``: about
+    equal numbers of entries, so that the threads share the work evenly). Within a block
     the sweep is Gauss-Seidel in row order (reversed if ``backward``); entries that
     couple to another block take x from before the sweep (block Jacobi between the
     blocks, "hybrid" Gauss-Seidel):
@@ -211,8 +212,8 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
 
     with D the diagonal and L_b (U_b) the strictly lower (upper) part of A inside the
     blocks. For symmetric A, U_b = L_b^T: a forward sweep before a coarse correction
-    and a backward sweep after it give a symmetric V-cycle. With ``blocks = 1`` it is
-    the classical sweep. The result depends on ``blocks``, not on the thread count.
+    and a backward sweep after it give a symmetric V-cycle. With one block it is
+    the classical sweep. The result depends on the blocks, not on the thread count.
 
     Parameters
     ----------
@@ -221,17 +222,16 @@ def gauss_seidel(indptr, indices, data, inv_diag, x, b, blocks, backward, x_old)
         1 / a_ii.
     x : ndarray, shape (m,), in/out
     b : ndarray, shape (m,)
-    blocks : int
-        Row blocks, >= 1.
+    starts : ndarray, shape (blocks + 1,), int64
+        First row of each block, then m (non-decreasing, from 0).
     backward : bool
     x_old : ndarray, shape (m,), scratch
     """
-    m = len(x)
-    for i in prange(m):
+    for i in prange(len(x)):
         x_old[i] = x[i]
-    for blk in prange(blocks):
-        lo = U(blk * m // blocks)
-        width = U((blk + 1) * m // blocks) - lo
+    for blk in prange(len(starts) - 1):
+        lo = U(starts[blk])
+        width = U(starts[blk + 1]) - lo
         for step in range(width):
             i = lo + width - U(1) - step if backward else lo + step
             s = block_dot(indices, data, x, x_old, lo, width, U(indptr[i]), U(indptr[i + U(1)]), backward)
@@ -293,7 +293,7 @@ def split_rows(indptr, indices, data, mid, inv_diag):
 
 
 @njit
-def gauss_seidel_from_zero(indptr, indices, data, mid, inv_diag, b, blocks, x, r):
+def gauss_seidel_from_zero(indptr, indices, data, mid, inv_diag, b, starts, x, r):
     """The forward sweep of :func:`gauss_seidel` from x = 0, and its residual r = b - A x.
 
     From x = 0 the sweep is x = (D + L_b)^-1 b: row i reads only its entries j < i in
@@ -309,23 +309,22 @@ def gauss_seidel_from_zero(indptr, indices, data, mid, inv_diag, b, blocks, x, r
     inv_diag : ndarray, shape (m,)
         1 / a_ii.
     b : ndarray, shape (m,)
-    blocks : int
-        Row blocks, >= 1.
+    starts : ndarray, shape (blocks + 1,), int64
+        The row blocks, as in :func:`gauss_seidel`.
     x, r : ndarray, shape (m,), out
     """
-    m = len(x)
-    for blk in prange(blocks):
-        lo = U(blk * m // blocks)
-        for i in range(lo, U((blk + 1) * m // blocks)):
+    for blk in prange(len(starts) - 1):
+        lo = U(starts[blk])
+        for i in range(lo, U(starts[blk + 1])):
             s = b[i]
             for e in range(U(indptr[i]), U(mid[i])):
                 j = U(indices[e])
                 if lo <= j < i:
                     s -= data[e] * x[j]
             x[i] = s * inv_diag[i]
-    for blk in prange(blocks):
-        lo = U(blk * m // blocks)
-        for i in range(lo, U((blk + 1) * m // blocks)):
+    for blk in prange(len(starts) - 1):
+        lo = U(starts[blk])
+        for i in range(lo, U(starts[blk + 1])):
             s = 0.0
             for e in range(U(indptr[i]), U(mid[i])):   # the row in storage order, for the prefetch
                 j = U(indices[e])

@@ -564,8 +564,7 @@ def _run_fluid(run: _Run, progress: bool) -> int:
     with tqdm(total=scene.t_end, initial=f.time, disable=not progress, desc="physical time", unit="s",
               bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s [{elapsed}<{remaining}]") as bar:
         while f.time < scene.t_end - 1e-12:
-            remaining = scene.t_end - f.time  # split evenly: no tiny last step (its PPE would be stiff)
-            dt = remaining / np.ceil(remaining / min(f.stable_dt(), scene.dt) - 1e-9)
+            dt = f.next_dt(scene.t_end, scene.dt)
             f.step(dt)
             bar.update(dt)
             run.end_of_step(f.time, f.time >= scene.t_end - 1e-12)

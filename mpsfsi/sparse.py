@@ -174,9 +174,37 @@ def abs_row_sums(A) -> np.ndarray:
     return out
 
 
-def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, blocks: int, backward: bool,
+def row_blocks(A, blocks: int) -> np.ndarray:
+    """Cut the rows of a CSR A into ``blocks`` contiguous blocks of about equal numbers of
+    entries: the blocks of :func:`gauss_seidel`, one per thread.
+
+    Blocks of equal rows leave the work uneven where the rows are not: in the PPE of the
+    212,652-particle 3D dam break of ``python benchmarks/fluid_step.py`` (the particles in
+    cell order, the water at one end of the range) the first half of the rows held 34 %
+    of the entries, and on 2 threads its sweeps took 20 % longer than with these blocks.
+
+    Parameters
+    ----------
+    A : csr_matrix, shape (m, m)
+    blocks : int
+        >= 1.
+
+    Returns
+    -------
+    starts : ndarray, shape (blocks + 1,), int64
+        Block k holds the rows starts[k] <= i < starts[k + 1]: the first row whose entries
+        begin at or past k nnz / blocks; starts[0] = 0, starts[blocks] = m.
+    """
+    if not (isinstance(blocks, (int, np.integer)) and blocks >= 1):
+        raise ValueError(f"blocks = {blocks!r}: must be an integer >= 1 (row blocks of a Gauss-Seidel sweep)")
+    starts = np.searchsorted(A.indptr, np.arange(blocks + 1) * (A.nnz / blocks)).astype(np.int64)
+    starts[0], starts[-1] = 0, A.shape[0]
+    return starts
+
+
+def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, starts: np.ndarray, backward: bool,
                  scratch: np.ndarray) -> None:
-    """One Gauss-Seidel sweep on A x = b in ``blocks`` row blocks, in place of x (``csr_kernels.gauss_seidel``).
+    """One Gauss-Seidel sweep on A x = b in row blocks, in place of x (``csr_kernels.gauss_seidel``).
 
     Parameters
     ----------
@@ -185,11 +213,12 @@ def gauss_seidel(A, inv_diag: np.ndarray, x: np.ndarray, b: np.ndarray, blocks: 
         :func:`inverse_diagonal` of A.
     x : ndarray, shape (m,), in/out
     b : ndarray, shape (m,)
-    blocks : int
+    starts : ndarray, shape (blocks + 1,), int64
+        The blocks' first rows, then m (:func:`row_blocks`).
     backward : bool
     scratch : ndarray, shape (m,)
     """
-    _kernels().gauss_seidel(A.indptr, A.indices, A.data, inv_diag, x, b, blocks, backward, scratch)
+    _kernels().gauss_seidel(A.indptr, A.indices, A.data, inv_diag, x, b, starts, backward, scratch)
 
 
 def split_rows(A) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +244,7 @@ def split_rows(A) -> tuple[np.ndarray, np.ndarray]:
     return mid, inv_diag
 
 
-def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarray, blocks: int,
+def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarray, starts: np.ndarray,
                            x: np.ndarray, r: np.ndarray) -> None:
     """:func:`gauss_seidel` forward from x = 0, and r = b - A x, in one pass (``csr_kernels.gauss_seidel_from_zero``).
 
@@ -227,10 +256,11 @@ def gauss_seidel_from_zero(A, mid: np.ndarray, inv_diag: np.ndarray, b: np.ndarr
     inv_diag : ndarray, shape (m,)
         From :func:`split_rows`.
     b : ndarray, shape (m,)
-    blocks : int
+    starts : ndarray, shape (blocks + 1,), int64
+        From :func:`row_blocks`.
     x, r : ndarray, shape (m,), out
     """
-    _kernels().gauss_seidel_from_zero(A.indptr, A.indices, A.data, mid, inv_diag, b, blocks, x, r)
+    _kernels().gauss_seidel_from_zero(A.indptr, A.indices, A.data, mid, inv_diag, b, starts, x, r)
 
 
 def operator(A) -> spla.LinearOperator:

@@ -50,7 +50,7 @@ def test_the_inverse_diagonal():
 
 def sweep(A, x, b, blocks, backward):
     out, scratch, inv_diag = x.copy(), np.empty_like(x), 1 / A.diagonal()
-    ck.gauss_seidel(A.indptr, A.indices, A.data, inv_diag, out, b, blocks, backward, scratch)
+    ck.gauss_seidel(A.indptr, A.indices, A.data, inv_diag, out, b, sparse.row_blocks(A, blocks), backward, scratch)
     return out
 
 
@@ -72,7 +72,7 @@ def test_block_sweep_is_gauss_seidel_inside_jacobi_between(blocks, backward):
     n = S.shape[0]
     rng = np.random.default_rng(3)
     x, b = rng.standard_normal((2, n))
-    edges = np.arange(blocks + 1) * n // blocks
+    edges = sparse.row_blocks(S, blocks)
     block = np.searchsorted(edges, np.arange(n), side="right") - 1
     C = S.tocoo()
     inside = block[C.row] == block[C.col]
@@ -80,6 +80,26 @@ def test_block_sweep_is_gauss_seidel_inside_jacobi_between(blocks, backward):
     T = sp.csr_matrix((C.data[inside & part], (C.row[inside & part], C.col[inside & part])), shape=S.shape)
     expected = x + spla.spsolve_triangular(T, b - S @ x, lower=not backward)
     assert np.max(abs(sweep(S, x, b, blocks, backward) - expected)) <= 1e-12 * np.max(abs(expected))
+
+
+@pytest.mark.parametrize("blocks", [1, 2, 3, 7])
+def test_row_blocks_share_the_entries_evenly(blocks):
+    """Contiguous blocks covering every row, each within one row's entries of nnz / blocks,
+    on a matrix whose rows grow 1 to 40 entries long (blocks of equal rows would not be)."""
+    rng = np.random.default_rng(8)
+    lengths = np.linspace(1, 40, 600).astype(int)
+    indptr = np.concatenate([[0], np.cumsum(lengths)])
+    A = sp.csr_matrix((rng.standard_normal(indptr[-1]), np.zeros(indptr[-1], np.int32), indptr), shape=(600, 600))
+    starts = sparse.row_blocks(A, blocks)
+    assert starts[0] == 0 and starts[-1] == 600 and np.all(np.diff(starts) >= 0) and len(starts) == blocks + 1
+    entries = np.diff(A.indptr[starts])
+    assert entries.sum() == A.nnz and np.all(abs(entries - A.nnz / blocks) <= lengths.max())
+
+
+@pytest.mark.parametrize("blocks", [0, 2.5])
+def test_a_bad_block_count_is_refused_by_row_blocks(blocks):
+    with pytest.raises(ValueError, match="blocks = "):
+        sparse.row_blocks(spd(), blocks)
 
 
 def test_a_sweep_does_not_depend_on_the_thread_count():
@@ -132,7 +152,7 @@ def test_the_sweep_from_zero_is_the_sweep_and_its_residual(blocks):
     r_ref = b - S @ x_ref
     mid, _ = sparse.split_rows(S)
     x, r = np.empty_like(b), np.empty_like(b)
-    sparse.gauss_seidel_from_zero(S, mid, 1 / S.diagonal(), b, blocks, x, r)
+    sparse.gauss_seidel_from_zero(S, mid, 1 / S.diagonal(), b, sparse.row_blocks(S, blocks), x, r)
     # the same sums in another order: round-off of the row sums of |a_ij x_j|
     assert np.max(abs(x - x_ref) / (abs(S) @ abs(x_ref) / S.diagonal() + abs(b) / S.diagonal())) <= 1e-14
     assert np.max(abs(r - r_ref) / (abs(S) @ abs(x_ref) + abs(b))) <= 1e-14

@@ -594,9 +594,31 @@ class MPSSolver:
             As :meth:`step`.
         """
         while self.time < t_end * (1 - 1e-12):
-            info = self.step(min(self.stable_dt(), t_end - self.time))
+            info = self.step(self.next_dt(t_end))
             if callback is not None:
                 callback(self, info)
+
+    def next_dt(self, t_end: float, limit: float = math.inf) -> float:
+        """The step towards ``t_end`` (s): :meth:`stable_dt` (and at most ``limit``, s),
+        shortened so that the steps left to ``t_end`` split the remaining time evenly.
+
+        A step cut short to land on ``t_end`` could be tiny, and its PPE stiff (the
+        compression term of Eq 8 grows as 1 / dt^2); a run stopped at many times (to
+        sample it) would take such a step at each.
+
+        Parameters
+        ----------
+        t_end : float, s
+            Time to reach; > ``time``.
+        limit : float, s
+            A further bound on the step (the scene's).
+
+        Returns
+        -------
+        float, s
+        """
+        remaining = t_end - self.time
+        return remaining / math.ceil(remaining / min(self.stable_dt(), limit) - 1e-9)
 
     def settle(self, duration: float, damping_time: float, dt: float, callback=None) -> int:
         """Let the fluid come to rest against its boundaries, then restart the clock at 0.

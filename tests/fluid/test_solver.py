@@ -436,6 +436,20 @@ def test_energies_and_time_step():
     assert info["ppe_residual"] <= 2e-8 and info["ppe_iterations"] > 0
 
 
+def test_a_run_splits_its_last_steps_evenly():
+    """``run(t_end)`` takes no tiny last step: at rest the stable step is constant, and 2.5 of
+    it are covered by three equal steps, ending at t_end exactly."""
+    l0 = 0.02
+    solver = MPSSolver(tank_with_water(2, l0, 0.1, 0.06, 0.1), MPSParams(l0=l0, dim=2, courant=0.2))
+    limit = solver.stable_dt()
+    steps = []
+    solver.run(2.5 * limit, lambda s, info: steps.append(info["dt"]))
+    assert len(steps) == 3 and max(steps) <= limit
+    assert np.allclose(steps, 2.5 * limit / 3, rtol=1e-3)
+    assert solver.time == pytest.approx(2.5 * limit, rel=1e-14)
+    assert solver.next_dt(solver.time + 0.5 * limit, limit=0.1 * limit) == pytest.approx(0.1 * limit, rel=1e-12)
+
+
 def test_timings_total_the_steps():
     """``MPSSolver.timings``: each phase's seconds and the PPE iterations summed over the steps,
     with the solver's neighbour-list and AMG builds."""
