@@ -52,8 +52,10 @@ They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096,
 as the front reaches the far wall). After it the water runs up that wall, where there is
 no data. To 0.4 s (``--set t_end=0.4``) the water's run-up throws single particles high
 above the tank: the fine column, with the default ``headroom`` (``Fluid.headroom``, the
-tank's height), has reached 0.4 s in one round-off variant and lost a particle over the
-tank at 0.396 s in another (README); ``--set headroom=1.0`` gives it more room."""
+tank's height), lost a particle over the tank at 0.396 s in one round-off variant before
+the particle shifting; with it it reaches 0.4 s (3,340 steps, peak speed 5.14 m/s, front
+RMS 0.366: the steps, split to end at t_end, differ from the 0.3 s run's); ``--set
+headroom=1.0`` gives it more room."""
 
 
 def scene(p: dict) -> Scene:
