@@ -7,8 +7,8 @@ then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
 r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
 memory bandwidth of the PPE matrix (the solver's parallel product, ``mpsfsi.sparse``,
 and SciPy's) against a NumPy copy measured in the same run, AMG-CG (with the
-coarsening's strength threshold and with 0; time with the set-up, and the set-up
-alone) vs Jacobi-CG on one PPE, one build of the neighbour lists for each search reach
+coarsening's strength threshold ``ppe.STRONG_WEIGHT`` / n0, with the weights W = 0.5
+and 1.0 in its place and with 0; time with the set-up, and the set-up alone) vs Jacobi-CG on one PPE, one build of the neighbour lists for each search reach
 (the phase times are those of steps from rest, which rarely rebuild them), and one V-cycle
 through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps and
 with the solver's row-block sweeps. BLAS runs one thread, as in the solver's step.
@@ -138,9 +138,11 @@ def main():
     for name, product in (("mpsfsi.sparse", sparse.matvec), ("SciPy", lambda A, x: A @ x)):
         bw, t_spmv = spmv_bandwidth(A, product)
         print(f"SpMV, {name}: {t_spmv * 1e3:.1f} ms, {bw / 1e9:.1f} GB/s ({bw / copy:.0%} of copy)")
-    print(f"\n{'solver':>14} {'iterations':>10} {'time (s)':>9} {'set-up (s)':>10} {'residual':>9}  AMG levels (rows)")
-    theta = ppe.amg_strength(last.lap.n0)
-    for name, method, t in (("amg", "amg", theta), ("amg theta = 0", "amg", 0.0), ("jacobi", "jacobi", theta)):
+    print(f"\n{'solver':>16} {'iterations':>10} {'time (s)':>9} {'set-up (s)':>10} {'residual':>9}  AMG levels (rows)")
+    n0 = last.lap.n0
+    theta = ppe.amg_strength(n0)
+    for name, method, t in (("amg", "amg", theta), ("amg W = 0.5", "amg", 0.5 / n0), ("amg W = 1.0", "amg", 1.0 / n0),
+                            ("amg theta = 0", "amg", 0.0), ("jacobi", "jacobi", theta)):
         t0 = time.perf_counter()
         res = ppe.solve(A, b, method, tol=1e-8, maxiter=5000, theta=t)
         elapsed = time.perf_counter() - t0
@@ -150,7 +152,7 @@ def main():
             ml = ppe.amg_hierarchy(A, t)
             setup = f"{time.perf_counter() - t0:.2f}"
             levels = " ".join(str(level.A.shape[0]) for level in ml.levels)
-        print(f"{name:>14} {res.iterations:>10} {elapsed:>9.2f} {setup:>10} {res.residual:>9.1e}  {levels}")
+        print(f"{name:>16} {res.iterations:>10} {elapsed:>9.2f} {setup:>10} {res.residual:>9.1e}  {levels}")
     ml = ppe.amg_hierarchy(A, theta)
     blocks = csr_kernels.threads()
     for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")),

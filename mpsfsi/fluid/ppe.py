@@ -183,16 +183,20 @@ class PPEResult:
     rebuilt: bool = False
 
 
-STRONG_WEIGHT = 0.5
+STRONG_WEIGHT = 0.75
 """Kernel weight W (Eq 3) from which a neighbour is a strong connection of the AMG coarsening.
 
 PyAMG's symmetric strength keeps a_kl with |a_kl| >= theta sqrt(a_kk a_ll); with
 |a_kl| = c W(r_kl) and a_kk ~ c n0 in the water, theta = STRONG_WEIGHT / n0 keeps the
-neighbours nearer than 0.61 re (2.4 l0 at re = 4.01 l0). With theta = 0 every neighbour
-within re is strong, an aggregate spans a whole stencil and the coarse level is too
-small: on the 131,620-row PPE of the 212,652-particle 3D dam break of
-``benchmarks/fluid_step.py`` the first coarse level has 305 rows and CG takes 17
-iterations, with theta = 1 / (2 n0) 1,093 rows and 12 iterations."""
+neighbours nearer than 0.50 re (2.0 l0 at re = 4.01 l0, 1.5 l0 at 3.1 l0). With theta = 0
+every neighbour within re is strong, an aggregate spans a whole stencil and the coarse
+level is too small. On the 131,620-row PPE of the 212,652-particle 3D dam break of
+``python benchmarks/fluid_step.py`` (which prints these rows): theta = 0, 305 coarse rows
+and 13 AMG-CG iterations; W = 0.5 (0.61 re), 1,093 rows and 12 iterations; W = 0.75, 2,744
+rows and 10 iterations, at 0.26 s more set-up (1.49 s; a hierarchy serves up to
+``amg_reuse`` steps); W = 1.0, 3,376 rows and 10 iterations. In the 2D speed case of
+``benchmarks/dambreak_2d.py`` over 0.3 s (``--t-end 0.3``) CG took 8.85 iterations per
+step at W = 0.75 against 10.35 at 0.5 (commit 80c4366)."""
 
 
 def amg_strength(n0: float) -> float:
