@@ -42,19 +42,20 @@ Particle shifting (``MPSParams.shifting`` 1e-3, as in the hydrostatic cases) kee
 particles from bunching: without it, single particles pressed against a neighbour at
 about half a spacing were thrown out at 7-16 m/s (the flow runs at 2.5-5 m/s) in some
 round-off variants of the column (the fine preset: 16.5 m/s at t = 0.155 s), and such a
-kick shortens every later CFL step. Over five variants each
+kick shortens every later CFL step. Over five variants each on commit 80c4366
 (``python benchmarks/dambreak_2d.py --accuracy 20 40 --seeds 5 [--set shifting=0]``) the
-front RMS is the same with it (L/20 0.296 +- 0.001 against 0.298 +- 0.003, L/40 0.335
+front RMS was the same with it (L/20 0.296 +- 0.001 against 0.298 +- 0.003, L/40 0.335
 +- 0.003 against 0.339 +- 0.006) and the fastest particle up to the last experimental
-time at most 4.54 m/s against 7.00 m/s at L/40.
+time at most 4.54 m/s against 7.00 m/s at L/40. Kicks are rarer with it, not gone: after
+the AMG change of 61c9e59 one of five L/40 variants reached 9.41 m/s.
 
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is
 no data. To 0.4 s (``--set t_end=0.4``) the water's run-up throws single particles high
 above the tank: the fine column, with the default ``headroom`` (``Fluid.headroom``, the
 tank's height), lost a particle over the tank at 0.396 s in one round-off variant before
-the particle shifting; with it it reaches 0.4 s (3,340 steps, peak speed 5.14 m/s, front
-RMS 0.366: the steps, split to end at t_end, differ from the 0.3 s run's); ``--set
+the particle shifting; with it it reached 0.4 s on commit 80c4366 (3,340 steps, peak speed
+5.14 m/s, front RMS 0.366: the steps, split to end at t_end, differ from the 0.3 s run's); ``--set
 headroom=1.0`` gives it more room."""
 
 
