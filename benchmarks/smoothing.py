@@ -77,8 +77,9 @@ def main():
                 t0 = time.perf_counter()
                 call()
                 times[k].append(time.perf_counter() - t0)
-        print(f"{name}: PPE of {A.shape[0]} rows, {A.nnz} entries ({A.nnz * 12 / 1e6:.0f} MB of CSR data), "
-              f"{blocks} row blocks, {repeat} repeats; min / median, ms")
+        print(f"{name}: PPE of {A.shape[0]} rows, {A.nnz} entries ({A.nnz * 12 / 1e6:.0f} MB of CSR data, "
+              f"{A.indptr[A.shape[0] // 2] / A.nnz:.0%} in the first half of the rows), {blocks} row blocks, "
+              f"{repeat} repeats; min / median, ms")
         for k, t in times.items():
             print(f"  {k:<20} {np.min(t) * 1e3:8.3f} / {np.median(t) * 1e3:8.3f}")
 

@@ -179,9 +179,10 @@ def row_blocks(A, blocks: int) -> np.ndarray:
     entries: the blocks of :func:`gauss_seidel`, one per thread.
 
     Blocks of equal rows leave the work uneven where the rows are not: in the PPE of the
-    212,652-particle 3D dam break of ``python benchmarks/fluid_step.py`` (the particles in
-    cell order, the water at one end of the range) the first half of the rows held 34 %
-    of the entries, and on 2 threads its sweeps took 20 % longer than with these blocks.
+    212,652-particle 3D dam break (the particles in cell order, the water at one end of
+    the range) the first half of the rows holds 34 % of the entries, and on 2 threads a
+    forward sweep in blocks of equal rows took 11.6 ms against 9.5 ms in these, a backward
+    one 12.1 against 9.4 ms (``python benchmarks/smoothing.py``, which prints both).
 
     Parameters
     ----------
