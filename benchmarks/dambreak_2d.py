@@ -21,6 +21,9 @@ with the fluid particles moved by 1e-9 l0 (normal, seed k). The flow amplifies s
 differences (a run's front RMS moves by about 0.01 with the pressure solve's
 round-off), so a change of the model is judged by the variants' mean and spread;
 the fastest particle shows the kicks that single particles take in some variants.
+Other small changes move a run further than these variants spread: ``mpsfsi run
+dambreak``, whose steps split the time to t = 0.3 s instead of 0.267 s, has differed
+from the variants' mean by up to 0.02.
 
 Tolerance (``--tolerances 1e-8 1e-5``): runs the L = 1 m column to ``--t-end``, then
 solves its last PPE again from p = 0, to each relative residual given and to 1e-12,

@@ -20,7 +20,7 @@ DATA = Path(__file__).parent / "data"
 G = 9.81
 
 FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin",
-             wall_pressure="ppe", shifting=1e-3, wall_friction="viscous")
+             wall_pressure="ppe", shifting=1e-3, wall_friction="viscous", missing_neighbours="air")
 """The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
 times the same fluid."""
 _BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, headroom=3 * 0.146, **FLUID)
@@ -48,6 +48,14 @@ front RMS was the same with it (L/20 0.296 +- 0.001 against 0.298 +- 0.003, L/40
 +- 0.003 against 0.339 +- 0.006) and the fastest particle up to the last experimental
 time at most 4.54 m/s against 7.00 m/s at L/40. Kicks are rarer with it, not gone: after
 the AMG change of 61c9e59 one of five L/40 variants reached 9.41 m/s.
+
+The neighbours that a fluid particle lacks near the free surface count as air at p = 0
+in the Laplacian of the PPE (``MPSParams.missing_neighbours = 'air'``, as in the
+hydrostatic tank). Over five round-off variants each (``--accuracy 20 40 --seeds 5
+[--set missing_neighbours=omitted]``, on d72dfb3) the front RMS is 0.264 +- 0.000 at L/20
+and 0.314 +- 0.002 at L/40 with it, against 0.296 +- 0.001 and 0.335 +- 0.001 without,
+and the fastest particle at most 2.61 / 4.61 m/s against 3.93 / 9.41 m/s; at L/80, three
+variants: 0.349 +- 0.007 (fastest at most 5.31 m/s).
 
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is
