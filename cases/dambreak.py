@@ -63,8 +63,9 @@ no data. To 0.4 s (``--set t_end=0.4``) the water's run-up throws single particl
 above the tank: the fine column, with the default ``headroom`` (``Fluid.headroom``, the
 tank's height), lost a particle over the tank at 0.396 s in one round-off variant before
 the particle shifting; with it it reached 0.4 s on commit 80c4366 (3,340 steps, peak speed
-5.14 m/s, front RMS 0.366: the steps, split to end at t_end, differ from the 0.3 s run's); ``--set
-headroom=1.0`` gives it more room."""
+5.14 m/s, front RMS 0.366: the steps, split to end at t_end, differ from the 0.3 s run's),
+and with the air on eaccbc8 (3,398 steps, 87 s, peak speed 5.26 m/s, front RMS 0.355);
+``--set headroom=1.0`` gives it more room."""
 
 
 def scene(p: dict) -> Scene:
