@@ -8,8 +8,9 @@ r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the S
 memory bandwidth of the PPE matrix (the solver's parallel product, ``mpsfsi.sparse``,
 and SciPy's) against a NumPy copy measured in the same run, AMG-CG (with the
 coarsening's strength threshold ``ppe.STRONG_WEIGHT`` / n0, with the weights W = 0.5
-and 1.0 in its place and with 0; time with the set-up, and the set-up alone) vs Jacobi-CG on one PPE, one build of the neighbour lists for each search reach
-(the phase times are those of steps from rest, which rarely rebuild them), and one V-cycle
+and 1.0 in its place and with 0; time with the set-up, and the set-up alone) vs
+Jacobi-CG on one PPE, one build of the neighbour lists for each search reach (the
+phase times are those of steps from rest, which rarely rebuild them), and one V-cycle
 through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps and
 with the solver's row-block sweeps. BLAS runs one thread, as in the solver's step.
 

@@ -194,9 +194,9 @@ level is too small. On the 131,620-row PPE of the 212,652-particle 3D dam break 
 ``python benchmarks/fluid_step.py`` (which prints these rows): theta = 0, 305 coarse rows
 and 13 AMG-CG iterations; W = 0.5 (0.61 re), 1,093 rows and 12 iterations; W = 0.75, 2,744
 rows and 10 iterations, for a little more set-up (1.57 against 1.52 s in one run; a
-hierarchy serves up to ``amg_reuse`` steps); W = 1.0, 3,376 rows and 10 iterations. In the 2D speed case of
-``benchmarks/dambreak_2d.py`` over 0.3 s (``--t-end 0.3``) CG took 8.85 iterations per
-step at W = 0.75 against 10.35 at 0.5 (commit 80c4366)."""
+hierarchy serves up to ``amg_reuse`` steps); W = 1.0, 3,376 rows and 10 iterations. In
+the 2D speed case of ``benchmarks/dambreak_2d.py`` over 0.3 s (``--t-end 0.3``) CG took
+8.85 iterations per step at W = 0.75 (commit 61c9e59) against 10.35 at 0.5 (80c4366)."""
 
 
 def amg_strength(n0: float) -> float:
