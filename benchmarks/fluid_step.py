@@ -2,8 +2,11 @@
 
 A water column L x 2L x L in a tank 4L x 2.5L x L (one wall + two ghost layers), with
 L / l0 chosen for about 2e4 and 1e5 fluid particles (5e5 with --large). For each set:
-median time per phase over several steps, particle-steps per second, PPE iterations;
-then the log-log slope of step time vs N, the number-density pass (Eqs 9, 11) at
+median time per phase over several steps (one step of each set in turn, so that a slow
+spell of the machine slows them all), particle-steps per second, PPE iterations; then
+the log-log slope of step time vs N (all particles, the fluid ones, the PPE rows: the
+tank's walls and ghosts, which cost less than the fluid, are a smaller share of a
+larger set), the number-density pass (Eqs 9, 11) at
 r_e = 4.01 l0 in ns per particle-neighbour interaction on the largest set, the SpMV
 memory bandwidth of the PPE matrix (the solver's parallel product, ``mpsfsi.sparse``,
 and SciPy's) against a NumPy copy measured in the same run, AMG-CG (with the
@@ -11,8 +14,8 @@ coarsening's strength threshold ``ppe.STRONG_WEIGHT`` / n0, with the weights W =
 and 1.0 in its place and with 0; time with the set-up, and the set-up alone) vs
 Jacobi-CG on one PPE, one build of the neighbour lists for each search reach (the
 phase times are those of steps from rest, which rarely rebuild them), and one V-cycle
-through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps and
-with the solver's row-block sweeps. BLAS runs one thread, as in the solver's step.
+through PyAMG's ``aspreconditioner``, ``mpsfsi.amg.VCycle`` with PyAMG's sweeps, with the
+row-block sweeps, and packed for the Numba CG (``VCycle.packed``, the solver's). BLAS runs one thread, as in the solver's step.
 
     python benchmarks/fluid_step.py [--large] [--steps 5]
 """
@@ -106,24 +109,32 @@ def main():
     ap.add_argument("--steps", type=int, default=5, help="timed steps per set (after one warm-up step)")
     args = ap.parse_args()
     sizes = [20_000, 100_000] + ([500_000] if args.large else [])
-    rows, last = [], None
-    print(f"{'N total':>9} {'N fluid':>8} {'l0 (m)':>8} " + " ".join(f"{p:>12}" for p in PHASES)
-          + f" {'step (s)':>9} {'PPE it':>6} {'part-steps/s':>12}")
+    sets = []
     for n_fluid in sizes:
         parts, l0 = dam_break_3d(n_fluid)
         solver = MPSSolver(parts, MPSParams(l0=l0, dim=3))
         solver.step()                                   # warm-up: compilation, first list
-        infos = [solver.step() for _ in range(args.steps)]
+        sets.append((parts, l0, solver, []))
+    for _ in range(args.steps):                         # interleaved: a slow spell of the machine hits every set
+        for parts, l0, solver, infos in sets:
+            infos.append(solver.step())
+    print(f"{'N total':>9} {'N fluid':>8} {'l0 (m)':>8} " + " ".join(f"{p:>12}" for p in PHASES)
+          + f" {'step (s)':>9} {'PPE it':>6} {'part-steps/s':>12}")
+    rows = []
+    for parts, l0, solver, infos in sets:
         phase = {p: np.median([i["timings"][p] for i in infos]) for p in PHASES}
         total = float(np.median([sum(i["timings"].values()) for i in infos]))
         its = int(np.median([i["ppe_iterations"] for i in infos]))
-        rows.append((parts.n, total))
+        rows.append((parts.n, parts.count(FLUID), len(solver.ppe_rows), total))
         print(f"{parts.n:>9} {parts.count(FLUID):>8} {l0:>8.4f} " + " ".join(f"{phase[p]:>12.3f}" for p in PHASES)
               + f" {total:>9.3f} {its:>6} {parts.n / total:>12.3g}")
-        last = solver
-    n, t = np.array(rows).T
-    if len(n) > 1:
-        print(f"\nlog-log slope of step time vs N: {np.polyfit(np.log(n), np.log(t), 1)[0]:.2f}")
+    last = sets[-1][2]
+    if len(rows) > 1:
+        n_total, n_fluid, n_rows, t = np.log(np.array(rows)).T
+        print("\nlog-log slope of step time vs N (all particles): "
+              f"{np.polyfit(n_total, t, 1)[0]:.2f}; vs the fluid particles: {np.polyfit(n_fluid, t, 1)[0]:.2f}; "
+              f"vs the PPE rows: {np.polyfit(n_rows, t, 1)[0]:.2f} (the tank's wall and ghost layers are a "
+              "smaller share of a larger set)")
     builds = list_builds(last)
     print(f"\none build of the step's neighbour lists ({last.particles.n} particles, radius "
           f"{last.params.re_lap} + skin {last.params.skin} l0), cells 1 / reach of it wide: "
@@ -156,10 +167,11 @@ def main():
         print(f"{name:>16} {res.iterations:>10} {elapsed:>9.2f} {setup:>10} {res.residual:>9.1e}  {levels}")
     ml = ppe.amg_hierarchy(A, theta)
     blocks = csr_kernels.threads()
-    for name, M in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V")),
-                    ("mpsfsi.amg.VCycle, PyAMG's sweeps", VCycle(ml).operator()),
-                    (f"mpsfsi.amg.VCycle, {blocks} row blocks", VCycle(ml, blocks=blocks).operator())):
-        print(f"one V-cycle, {name}: {median_of(lambda: M.matvec(b), 10) * 1e3:.1f} ms")
+    for name, apply in (("PyAMG's aspreconditioner", ml.aspreconditioner(cycle="V").matvec),
+                        ("mpsfsi.amg.VCycle, PyAMG's sweeps", VCycle(ml).operator().matvec),
+                        (f"mpsfsi.amg.VCycle, {blocks} row blocks", VCycle(ml, blocks=blocks).operator().matvec),
+                        ("the same packed, in Numba (the solver's)", VCycle(ml, blocks=blocks).packed().apply)):
+        print(f"one V-cycle, {name}: {median_of(lambda: apply(b), 10) * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

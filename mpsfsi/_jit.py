@@ -3,7 +3,8 @@
 ``njit`` compiles a kernel: parallel (``prange`` over destination particles or rows),
 cached on disk, IEEE-strict arithmetic (``fastmath=False``) so that results do not
 depend on the compiler's reassociation. ``njit_inline`` compiles the small scalar
-helpers (the kernel function W of Eq 3) that the kernels call. ``U`` casts particle
+helpers (the kernel function W of Eq 3) that the kernels call; ``njit_serial`` the
+drivers that only call kernels (a solve's loop), whose own code has no parallel loop. ``U`` casts particle
 and row indices read from arrays: Numba indexes with an unsigned integer without its
 negative-index wraparound test, a compare and a select per access. ``spread`` orders
 the 64 row chunks of a kernel's ``prange`` so that every thread's share spans all rows.
@@ -15,6 +16,7 @@ import numpy as np
 
 njit = functools.partial(numba.njit, parallel=True, cache=True, fastmath=False)
 njit_inline = functools.partial(numba.njit, cache=True, fastmath=False, inline="always")
+njit_serial = functools.partial(numba.njit, cache=True, fastmath=False)
 prange = numba.prange
 U = np.uint64
 

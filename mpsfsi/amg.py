@@ -103,6 +103,8 @@ class VCycle:
         self.levels = [_Level(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother,
                               lv.postsmoother, blocks) for lv in ml.levels[:-1]]
         self._permuted = None       # (rows, P[rows], its transpose) of the last operator() call
+        self._pack = None           # (coarse, lu, work) of packed(), built at its first call
+        self._transfers = None      # (finest P, packed P's, packed R's) of the last packed() call
 
     def _permuted_transfer(self, rows: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """The finest level's P with its rows permuted by ``rows``, and its transpose, kept
@@ -164,6 +166,146 @@ class VCycle:
             return cycle(0, np.ravel(b))
 
         return spla.LinearOperator(levels[0].A.shape, matvec=apply, dtype=levels[0].A.dtype)
+
+    def packed(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> PackedCycle:
+        """The cycle of :meth:`operator` (the same sweeps and transfers) in the arrays of the
+        Numba CG (``krylov_kernels``), whose coarsest level is solved by the sparse LU
+        factors of its matrix (whatever the hierarchy's coarse solver).
+
+        Parameters
+        ----------
+        A, rows
+            As for :meth:`operator`.
+
+        Returns
+        -------
+        PackedCycle
+
+        Raises
+        ------
+        ValueError
+            Without ``blocks`` (the hierarchy's own smoothers do not run in Numba), or
+            ``rows`` without ``A``.
+        """
+        if self.blocks is None:
+            raise ValueError("VCycle.packed: blocks = None; the packed cycle smooths in row blocks (give blocks)")
+        if rows is not None and A is None:
+            raise ValueError("rows: a permutation of the rows needs the matrix A they index")
+        if not self.levels:                 # a single level: the direct solve of its own matrix, not A's
+            coarsest = sp.csr_matrix(self.ml.levels[-1].A)
+            return PackedCycle.direct(coarsest if rows is None else coarsest[rows][:, rows])
+        if self._pack is None:
+            self._pack = self._coarse_pack()
+        coarse, lu, work = self._pack
+        finest = self.levels[0]
+        if A is None:
+            level = finest
+        else:
+            P, R = (finest.P, finest.R) if rows is None else self._permuted_transfer(np.asarray(rows))
+            level = _Level(A, P, R, None, None, self.blocks)
+        if self._transfers is None or self._transfers[0] is not level.P:
+            self._transfers = (level.P, _pack_csr([level.P] + [lv.P for lv in self.levels[1:]]),
+                               _pack_csr([level.R] + [lv.R for lv in self.levels[1:]]))
+        row_off, a_pack, _, _, mids, inv_diags, blocks, fused = coarse
+        fine = (np.asarray(level.A.indptr, np.int64), np.asarray(level.A.indices, np.int32), level.A.data,
+                level.mid if level.mid is not None else np.zeros(0, np.int64), level.inv_diag, level.blocks,
+                level.mid is not None)
+        coarse = (row_off, a_pack, self._transfers[1], self._transfers[2], mids, inv_diags, blocks, fused)
+        return PackedCycle(fine, coarse, lu, work)
+
+    def _coarse_pack(self) -> tuple:
+        """(coarse, lu, work) of :meth:`packed` without the finest level's transfers."""
+        sizes = [lv.A.shape[0] for lv in self.levels] + [self.ml.levels[-1].A.shape[0]]
+        row_off = np.cumsum([0] + sizes, dtype=np.int64)
+        coarse_levels = self.levels[1:]
+        mids, inv_diags = np.zeros(row_off[-1], np.int64), np.zeros(row_off[-1])
+        for k, lv in enumerate(coarse_levels, start=1):
+            if lv.mid is not None:
+                mids[row_off[k]:row_off[k + 1]] = lv.mid
+            inv_diags[row_off[k]:row_off[k + 1]] = lv.inv_diag
+        blk_off = np.cumsum([0] + [len(lv.blocks) for lv in coarse_levels], dtype=np.int64)
+        starts = np.concatenate([lv.blocks for lv in coarse_levels]) if coarse_levels else np.empty(0, np.int64)
+        fused = np.array([0] + [lv.mid is not None for lv in coarse_levels], np.int64)
+        coarse = (row_off, _pack_csr([lv.A for lv in coarse_levels]), None, None, mids, inv_diags,
+                  (blk_off, starts.astype(np.int64)), fused)
+        work = tuple(np.empty(row_off[-1]) for _ in range(4))
+        return coarse, _factors(self.ml.levels[-1].A), work
+
+
+def _pack_csr(matrices) -> tuple:
+    """CSR matrices as one pack of ``krylov_kernels``: (ptr_off, ent_off, indptr, indices, data)."""
+    ptr_off = np.cumsum([0] + [M.shape[0] + 1 for M in matrices], dtype=np.int64)
+    ent_off = np.cumsum([0] + [M.nnz for M in matrices], dtype=np.int64)
+
+    def join(arrays, dtype):
+        return np.concatenate([np.asarray(a, dtype) for a in arrays]) if arrays else np.empty(0, dtype)
+
+    return (ptr_off, ent_off, join([M.indptr for M in matrices], np.int64),
+            join([M.indices for M in matrices], np.int32), join([M.data for M in matrices], np.float64))
+
+
+def _factors(A) -> tuple:
+    """SuperLU's factors Pr A Pc = L U of a square A as ``krylov_kernels.lu_solve`` takes them."""
+    lu = spla.splu(sp.csc_matrix(A, dtype=np.float64))
+    L, U = lu.L.tocsr(), lu.U.tocsr()
+    return (L.indptr.astype(np.int64), L.indices.astype(np.int32), L.data, U.indptr.astype(np.int64),
+            U.indices.astype(np.int32), U.data, lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
+
+
+class PackedCycle:
+    """A V-cycle (or a direct solve) in the arrays of ``krylov_kernels.vcycle``, for the
+    Numba CG (:func:`mpsfsi.krylov.cg`, ``M=``). Made by :meth:`VCycle.packed` or
+    :meth:`direct`.
+
+    Parameters
+    ----------
+    fine : tuple
+        Level 0's matrix, row split, inverse diagonal, row blocks and fused flag.
+    coarse : tuple
+        The other levels, the transfers and the levels' row offsets.
+    lu : tuple
+        Factors of the coarsest level.
+    work : tuple of ndarray
+        (x, b, r, scratch), packed by the levels' rows.
+    """
+
+    def __init__(self, fine: tuple, coarse: tuple, lu: tuple, work: tuple):
+        self.fine, self.coarse, self.lu, self.work = fine, coarse, lu, work
+        self.shape = (int(coarse[0][1]), int(coarse[0][1]))
+
+    @classmethod
+    def direct(cls, A) -> PackedCycle:
+        """z = A^-1 r by the sparse LU factors of A, without smoothed levels (A diagonal: Jacobi).
+
+        Parameters
+        ----------
+        A : sparse matrix, shape (m, m)
+            Nonsingular.
+        """
+        m = A.shape[0]
+        none = _pack_csr([])
+        fine = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0), np.empty(0, np.int64), np.empty(0),
+                np.zeros(1, np.int64), False)
+        coarse = (np.array([0, m], np.int64), none, none, none, np.empty(0, np.int64), np.empty(0),
+                  (np.zeros(1, np.int64), np.empty(0, np.int64)), np.zeros(1, np.int64))
+        return cls(fine, coarse, _factors(A), tuple(np.empty(m) for _ in range(4)))
+
+    def apply(self, r: np.ndarray) -> np.ndarray:
+        """z = M r (one call of ``krylov_kernels.vcycle``).
+
+        Parameters
+        ----------
+        r : ndarray, shape (m,)
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        from . import krylov_kernels
+        m = self.shape[0]
+        self.work[1][:m] = r
+        krylov_kernels.vcycle(self.fine, self.coarse, self.lu, self.work)
+        return self.work[0][:m].copy()
 
 
 class SparseLU:

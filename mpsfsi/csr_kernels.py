@@ -171,6 +171,19 @@ def cg_update(x, r, p, q, alpha):
 
 
 @njit
+def vector_dot(x, y):
+    """x . y, summed in chunks, then the chunks in order (independent of the thread count)."""
+    partial = np.zeros(SUM_CHUNKS)
+    for c in prange(SUM_CHUNKS):
+        s = 0.0
+        lo, hi = _sum_chunk(c, len(x))
+        for i in range(lo, hi):
+            s += x[i] * y[i]
+        partial[c] = s
+    return _in_order(partial)
+
+
+@njit
 def cg_direction(z, p, beta):
     """p = z + beta p (the next search direction of conjugate gradients)."""
     for i in prange(len(p)):

@@ -1,16 +1,19 @@
-"""Preconditioned conjugate gradients on the parallel CSR kernels.
+"""Preconditioned conjugate gradients on the parallel CSR kernels, in one Numba call.
 
 SciPy's ``cg`` runs each iteration as a dozen NumPy calls through LinearOperator
 wrappers; here an iteration is a fused product and dot (q = A p, p . q), a fused update
-(x, r and |r|^2, ``csr_kernels.cg_update``), the preconditioner, a dot r . z and the new
-direction. The iteration is SciPy's (Hestenes-Stiefel with the preconditioned residual),
-with the same stopping test on the recursive residual, |r| < rtol |b|.
+(x, r and |r|^2, ``csr_kernels.cg_update``), the preconditioner (a V-cycle or a direct
+solve, packed: ``mpsfsi.amg.PackedCycle``), a dot r . z and the new direction, all in
+compiled code (``krylov_kernels``). The iteration is SciPy's (Hestenes-Stiefel with the
+preconditioned residual), with the same stopping test on the recursive residual,
+|r| < rtol |b|.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import sparse
 
@@ -38,16 +41,18 @@ def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-
        maxiter: int = 1000) -> CGResult:
     """Solve A x = b for a symmetric positive definite A by preconditioned conjugate gradients.
 
+    The whole solve is one Numba call (``krylov_kernels.cg``).
+
     Parameters
     ----------
     A : sparse matrix, shape (m, m)
-        Symmetric positive definite; float64 CSR runs on the parallel kernels
-        (``csr_kernels.matvec_dot``), any other format through SciPy's product.
+        Symmetric positive definite (other formats than float64 CSR are converted).
     b : ndarray, shape (m,)
     x0 : ndarray, shape (m,), optional
         Initial guess (default 0).
-    M : callable or LinearOperator, optional
-        The preconditioner z = M r, symmetric positive definite (default the identity).
+    M : mpsfsi.amg.PackedCycle, optional
+        The preconditioner z = M r: one V-cycle (``VCycle.packed``) or a direct solve
+        (``PackedCycle.direct``; of A's diagonal: Jacobi); default none (the identity).
     rtol : float
         Relative residual |b - A x| / |b| to reach (by the recursion of the residual).
     maxiter : int
@@ -57,29 +62,17 @@ def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-
     -------
     CGResult
     """
-    from . import csr_kernels          # Numba, loaded at the first solve (as in ``sparse``)
+    from . import krylov_kernels          # Numba, loaded at the first solve (as in ``sparse``)
+    from .amg import PackedCycle
 
+    if not sparse.is_csr(A):
+        A = sp.csr_matrix(A, dtype=np.float64)
     b = np.ascontiguousarray(b, dtype=float)
-    apply = (lambda r: r) if M is None else getattr(M, "matvec", M)
-    bnorm = np.linalg.norm(b)
-    if bnorm == 0.0:
-        return CGResult(np.zeros(len(b)), 0, True)
+    M = PackedCycle.direct(sp.identity(len(b), format="csr")) if M is None else M
+    if M.shape != A.shape:
+        raise ValueError(f"M: a preconditioner of shape {M.shape} for a matrix of shape {A.shape}")
     x = np.zeros(len(b)) if x0 is None else np.array(x0, dtype=float)
-    r = sparse.residual(A, x, b) if x0 is not None else b.copy()
-    tol2 = (rtol * bnorm) ** 2
-    rr = float(r @ r)
-    p, q = np.empty(len(b)), np.empty(len(b))
-    rz_old = 0.0
-    for iteration in range(maxiter):
-        if rr < tol2:
-            return CGResult(x, iteration, True)
-        z = np.ravel(apply(r))
-        rz = float(r @ z)
-        if iteration == 0:
-            p[:] = z
-        else:
-            csr_kernels.cg_direction(z, p, rz / rz_old)
-        pq = sparse.matvec_dot(A, p, q)
-        rr = csr_kernels.cg_update(x, r, p, q, rz / pq)
-        rz_old = rz
-    return CGResult(x, maxiter, rr < tol2)
+    iterations, converged = krylov_kernels.cg(np.asarray(A.indptr, np.int64), np.asarray(A.indices, np.int32),
+                                              A.data, b, x, float(rtol), int(maxiter), M.fine, M.coarse, M.lu,
+                                              M.work, np.empty(len(b)), np.empty(len(b)))
+    return CGResult(x, int(iterations), bool(converged))

@@ -196,3 +196,46 @@ def test_smoothed_aggregation_is_pyamgs_hierarchy(shift):
         assert info == 0 and np.linalg.norm(A @ x - r) <= 1e-10 * np.linalg.norm(r)
         counts.append(len(calls))
     assert counts[0] <= counts[1] + 1
+
+
+@pytest.mark.parametrize("fused", [True, False], ids=["fused pre-smoothing", "sweep then residual"])
+def test_the_packed_cycle_is_the_operators_cycle(fused, monkeypatch):
+    """``VCycle.packed`` runs the same sweeps and transfers in Numba (``krylov_kernels.vcycle``);
+    its coarsest level by the LU factors, so the two agree to round-off, on the hierarchy's
+    own matrix and on a permuted, changed one."""
+    if not fused:
+        monkeypatch.setattr(amg._Level, "FUSED_MAX_NNZ", 0)
+    A = pyamg.gallery.poisson((24, 24, 24), format="csr")
+    ml = smoothed_aggregation(A, 0.0, 30, blocks=2)
+    assert len(ml.levels) >= 3
+    rng = np.random.default_rng(8)
+    rows = rng.permutation(A.shape[0])
+    r = rng.standard_normal(A.shape[0])
+    changed = (A + 0.3 * sp.diags(rng.uniform(0, 1, A.shape[0])) @ abs(A)).tocsr()
+    changed = ((changed + changed.T) / 2).tocsr()[rows][:, rows].tocsr()
+    cycle = VCycle(ml, blocks=2)
+    for args in ((), (changed.copy(), rows)):
+        reference = cycle.operator(*args).matvec(r)
+        z = cycle.packed(*args).apply(r)
+        assert np.linalg.norm(z - reference) <= 1e-13 * np.linalg.norm(reference)
+
+
+def test_the_direct_packed_solve_follows_superlus_pivots():
+    """``PackedCycle.direct`` solves by SuperLU's factors Pr A Pc = L U, also where the
+    rows must be pivoted (a zero diagonal) and the columns permuted."""
+    rng = np.random.default_rng(9)
+    A = sp.random(60, 60, density=0.1, random_state=rng, format="csr") + sp.eye(60, k=1) + sp.eye(60, k=-3)
+    A = sp.csr_matrix(A)
+    A.setdiag(0.0)
+    A.eliminate_zeros()
+    b = rng.standard_normal(60)
+    exact = spla.spsolve(A.tocsc(), b)
+    assert np.all(np.isfinite(exact))
+    z = amg.PackedCycle.direct(A).apply(b)
+    assert np.linalg.norm(z - exact) <= 1e-10 * np.linalg.norm(exact)
+
+
+def test_a_cycle_without_row_blocks_cannot_be_packed():
+    A = pyamg.gallery.poisson((20, 20), format="csr")
+    with pytest.raises(ValueError, match="blocks = None"):
+        VCycle(pyamg.smoothed_aggregation_solver(A)).packed()

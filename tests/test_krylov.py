@@ -7,6 +7,7 @@ import scipy.sparse.linalg as spla
 
 from mpsfsi import csr_kernels as ck
 from mpsfsi import krylov
+from mpsfsi.amg import PackedCycle
 
 
 def laplacian_2d(k=40, shift=0.01):
@@ -31,7 +32,7 @@ def test_cg_takes_scipys_iterations_to_the_same_solution(start):
     inv_diag = 1.0 / A.diagonal()
     exact = spla.spsolve(A.tocsc(), b)
     ref, ref_iterations, info = scipy_cg(A, b, x0, sp.diags(inv_diag))
-    res = krylov.cg(A, b, x0, inv_diag.__mul__, rtol=1e-10)
+    res = krylov.cg(A, b, x0, PackedCycle.direct(sp.diags(A.diagonal(), format="csr")), rtol=1e-10)
     assert info == 0 and res.converged
     # the same iteration (round-off differs only in the order of the dot products' sums)
     assert abs(res.iterations - ref_iterations) <= 1
@@ -85,3 +86,44 @@ def test_the_dot_products_do_not_depend_on_the_thread_count():
     assert abs(pq - x @ (A @ x)) <= 1e-12 * (abs(x) @ (abs(A) @ abs(x)))
     assert np.array_equal(xx, x + 0.3 * p) and np.array_equal(rr, r - 0.3 * q)
     assert abs(rr2 - rr @ rr) <= 1e-12 * (rr @ rr)
+
+
+def test_cg_with_a_packed_cycle_solves_in_fewer_iterations_on_any_thread_count():
+    """CG preconditioned by one V-cycle, the whole solve in Numba: the exact solution, far
+    fewer iterations than with the diagonal, and bitwise the same result on one thread
+    and on all (the sweeps depend on the row blocks, the sums on fixed chunks)."""
+    from mpsfsi.amg import VCycle, smoothed_aggregation
+
+    A = laplacian_2d(80)
+    b = np.random.default_rng(6).standard_normal(A.shape[0])
+    exact = spla.spsolve(A.tocsc(), b)
+    cycle = VCycle(smoothed_aggregation(A, 0.0, 50, blocks=2), blocks=2)
+    jacobi = krylov.cg(A, b, M=PackedCycle.direct(sp.diags(A.diagonal(), format="csr")), rtol=1e-10)
+    results = []
+    before = numba.get_num_threads()
+    try:
+        for threads in sorted({1, before}):
+            numba.set_num_threads(threads)
+            results.append(krylov.cg(A, b, M=cycle.packed(), rtol=1e-10))
+    finally:
+        numba.set_num_threads(before)
+    res = results[0]
+    assert res.converged and jacobi.converged
+    assert np.max(abs(res.x - exact)) <= 1e-8 * np.max(abs(exact))
+    assert res.iterations * 5 <= jacobi.iterations
+    assert all(np.array_equal(res.x, other.x) and res.iterations == other.iterations for other in results[1:])
+    z = np.random.default_rng(7).standard_normal(A.shape[0])
+    dots = []
+    try:
+        for threads in sorted({1, before}):
+            numba.set_num_threads(threads)
+            dots.append(ck.vector_dot(b, z))
+    finally:
+        numba.set_num_threads(before)
+    assert len(set(dots)) == 1 and abs(dots[0] - b @ z) <= 1e-12 * (abs(b) @ abs(z))
+
+
+def test_cg_refuses_a_preconditioner_of_another_shape():
+    A = laplacian_2d(10)
+    with pytest.raises(ValueError, match=r"M: a preconditioner of shape \(50, 50\)"):
+        krylov.cg(A, np.ones(A.shape[0]), M=PackedCycle.direct(sp.identity(50, format="csr")))

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .. import csr_kernels, krylov, sparse
-from ..amg import VCycle, smoothed_aggregation
+from ..amg import PackedCycle, VCycle, smoothed_aggregation
 from . import ppe_kernels as pk
 from .params import PPE_SOLVERS as SOLVERS
 
@@ -323,7 +323,7 @@ class PPESolver:
             self.builds += 1
         elif np.array_equal(perm, np.arange(len(perm))):
             perm = None
-        return self._M.operator(A, perm), rebuilt
+        return self._M.packed(A, perm), rebuilt
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray | None = None,
               ids: np.ndarray | None = None) -> PPEResult:
@@ -365,8 +365,7 @@ class PPESolver:
                 force = self._uses > 0 and self._last_iterations > self.GROWTH * self._first_iterations + 2
                 M, rebuilt = self._preconditioner(A, ids, force)
             else:
-                inv_diag = 1.0 / A.diagonal()
-                M = inv_diag.__mul__                # z = D^-1 r
+                M = PackedCycle.direct(sp.diags(A.diagonal(), format="csr"))     # z = D^-1 r
             cg = krylov.cg(A, b, x0, M, self.tol, self.maxiter)
             p, iterations, converged = cg.x, cg.iterations, cg.converged
         residual = float(np.linalg.norm(sparse.residual(A, p, b)) / bnorm)
