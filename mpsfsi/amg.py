@@ -245,8 +245,16 @@ def _pack_csr(matrices) -> tuple:
 
 
 def _factors(A) -> tuple:
-    """SuperLU's factors Pr A Pc = L U of a square A as ``krylov_kernels.lu_solve`` takes them."""
-    lu = spla.splu(sp.csc_matrix(A, dtype=np.float64))
+    """SuperLU's factors Pr A Pc = L U of a square A as ``krylov_kernels.lu_solve`` takes them.
+
+    A row without nonzero entries gets a unit diagonal. A coarse level has one where an
+    aggregate's candidate vanished (a zero column of P; the 2D gate's PPE coarsened to
+    such a 1 x 1 level): the cycle's right-hand side is 0 there, and so is the solution,
+    as with a pseudo-inverse.
+    """
+    A = sp.csr_matrix(A, dtype=np.float64)
+    empty = np.asarray(abs(A).sum(axis=1)).ravel() == 0
+    lu = spla.splu(sp.csc_matrix(A + sp.diags(empty.astype(np.float64))))
     L, U = lu.L.tocsr(), lu.U.tocsr()
     return (L.indptr.astype(np.int64), L.indices.astype(np.int32), L.data, U.indptr.astype(np.int64),
             U.indices.astype(np.int32), U.data, lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))

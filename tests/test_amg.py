@@ -239,3 +239,21 @@ def test_a_cycle_without_row_blocks_cannot_be_packed():
     A = pyamg.gallery.poisson((20, 20), format="csr")
     with pytest.raises(ValueError, match="blocks = None"):
         VCycle(pyamg.smoothed_aggregation_solver(A)).packed()
+
+
+def test_a_coarse_level_with_an_empty_row_is_solved_as_by_a_pseudo_inverse():
+    """An aggregate whose candidate vanished gives a zero column of P and an empty row of
+    the coarse matrix: the packed cycle solves that level with a unit diagonal there,
+    as PyAMG's pseudo-inverse does (its right-hand side is 0)."""
+    A = pyamg.gallery.poisson((20, 20), format="csr")
+    ml = smoothed_aggregation(A, 0.0, 30, blocks=2)
+    levels = ml.levels
+    P = sp.hstack([levels[-2].P, sp.csr_matrix((levels[-2].P.shape[0], 1))]).tocsr()
+    levels[-2].P, levels[-2].R = P, P.T.tocsr()
+    levels[-1].A = (P.T @ levels[-2].A @ P).tocsr()
+    assert levels[-1].A[-1].nnz == 0
+    ml = pyamg.MultilevelSolver(levels, coarse_solver="pinv")
+    cycle = VCycle(ml, blocks=2)
+    r = np.random.default_rng(10).standard_normal(A.shape[0])
+    reference = cycle.operator().matvec(r)
+    assert np.linalg.norm(cycle.packed().apply(r) - reference) <= 1e-12 * np.linalg.norm(reference)
