@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyamg
+import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -103,7 +104,7 @@ class VCycle:
         self.levels = [_Level(_scalar_csr(lv.A), _scalar_csr(lv.P), _scalar_csr(lv.R), lv.presmoother,
                               lv.postsmoother, blocks) for lv in ml.levels[:-1]]
         self._permuted = None       # (rows, P[rows], its transpose) of the last operator() call
-        self._pack = None           # (coarse, lu, work) of packed(), built at its first call
+        self._pack = None           # (coarse, coarsest, work) of packed(), built at its first call
         self._transfers = None      # (finest P, packed P's, packed R's) of the last packed() call
 
     def _permuted_transfer(self, rows: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -169,8 +170,9 @@ class VCycle:
 
     def packed(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> PackedCycle:
         """The cycle of :meth:`operator` (the same sweeps and transfers) in the arrays of the
-        Numba CG (``krylov_kernels``), whose coarsest level is solved by the sparse LU
-        factors of its matrix (whatever the hierarchy's coarse solver).
+        Numba CG (``krylov_kernels``). The coarsest level is solved by the sparse LU
+        factors of its matrix where the hierarchy's coarse solver is :class:`SparseLU`,
+        else by its dense pseudo-inverse (PyAMG's 'pinv'; for a few rows).
 
         Parameters
         ----------
@@ -191,12 +193,13 @@ class VCycle:
             raise ValueError("VCycle.packed: blocks = None; the packed cycle smooths in row blocks (give blocks)")
         if rows is not None and A is None:
             raise ValueError("rows: a permutation of the rows needs the matrix A they index")
+        dense = not isinstance(self.ml.coarse_solver, SparseLU)
         if not self.levels:                 # a single level: the direct solve of its own matrix, not A's
             coarsest = sp.csr_matrix(self.ml.levels[-1].A)
-            return PackedCycle.direct(coarsest if rows is None else coarsest[rows][:, rows])
+            return PackedCycle.direct(coarsest if rows is None else coarsest[rows][:, rows], dense)
         if self._pack is None:
             self._pack = self._coarse_pack()
-        coarse, lu, work = self._pack
+        coarse, coarsest, work = self._pack
         finest = self.levels[0]
         if A is None:
             level = finest
@@ -211,10 +214,10 @@ class VCycle:
                 level.mid if level.mid is not None else np.zeros(0, np.int64), level.inv_diag, level.blocks,
                 level.mid is not None)
         coarse = (row_off, a_pack, self._transfers[1], self._transfers[2], mids, inv_diags, blocks, fused)
-        return PackedCycle(fine, coarse, lu, work)
+        return PackedCycle(fine, coarse, coarsest, work)
 
     def _coarse_pack(self) -> tuple:
-        """(coarse, lu, work) of :meth:`packed` without the finest level's transfers."""
+        """(coarse, coarsest, work) of :meth:`packed` without the finest level's transfers."""
         sizes = [lv.A.shape[0] for lv in self.levels] + [self.ml.levels[-1].A.shape[0]]
         row_off = np.cumsum([0] + sizes, dtype=np.int64)
         coarse_levels = self.levels[1:]
@@ -229,7 +232,7 @@ class VCycle:
         coarse = (row_off, _pack_csr([lv.A for lv in coarse_levels]), None, None, mids, inv_diags,
                   (blk_off, starts.astype(np.int64)), fused)
         work = tuple(np.empty(row_off[-1]) for _ in range(4))
-        return coarse, _factors(self.ml.levels[-1].A), work
+        return coarse, _direct(self.ml.levels[-1].A, not isinstance(self.ml.coarse_solver, SparseLU)), work
 
 
 def _pack_csr(matrices) -> tuple:
@@ -244,20 +247,19 @@ def _pack_csr(matrices) -> tuple:
             join([M.indices for M in matrices], np.int32), join([M.data for M in matrices], np.float64))
 
 
-def _factors(A) -> tuple:
-    """SuperLU's factors Pr A Pc = L U of a square A as ``krylov_kernels.lu_solve`` takes them.
-
-    A row without nonzero entries gets a unit diagonal. A coarse level has one where an
-    aggregate's candidate vanished (a zero column of P; the 2D gate's PPE coarsened to
-    such a 1 x 1 level): the cycle's right-hand side is 0 there, and so is the solution,
-    as with a pseudo-inverse.
-    """
-    A = sp.csr_matrix(A, dtype=np.float64)
-    empty = np.asarray(abs(A).sum(axis=1)).ravel() == 0
-    lu = spla.splu(sp.csc_matrix(A + sp.diags(empty.astype(np.float64))))
+def _direct(A, dense: bool) -> tuple:
+    """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: its dense
+    pseudo-inverse (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver) if ``dense``,
+    else SuperLU's factors Pr A Pc = L U."""
+    if dense:
+        none = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0))
+        return (scipy.linalg.pinv(sp.csr_matrix(A).toarray()), *none, *none, np.empty(0, np.int64),
+                np.empty(0, np.int64))
+    lu = spla.splu(sp.csc_matrix(A, dtype=np.float64))
     L, U = lu.L.tocsr(), lu.U.tocsr()
-    return (L.indptr.astype(np.int64), L.indices.astype(np.int32), L.data, U.indptr.astype(np.int64),
-            U.indices.astype(np.int32), U.data, lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
+    return (np.empty((0, 0)), L.indptr.astype(np.int64), L.indices.astype(np.int32), L.data,
+            U.indptr.astype(np.int64), U.indices.astype(np.int32), U.data, lu.perm_r.astype(np.int64),
+            lu.perm_c.astype(np.int64))
 
 
 class PackedCycle:
@@ -271,24 +273,27 @@ class PackedCycle:
         Level 0's matrix, row split, inverse diagonal, row blocks and fused flag.
     coarse : tuple
         The other levels, the transfers and the levels' row offsets.
-    lu : tuple
-        Factors of the coarsest level.
+    coarsest : tuple
+        The direct solve of the coarsest level.
     work : tuple of ndarray
         (x, b, r, scratch), packed by the levels' rows.
     """
 
-    def __init__(self, fine: tuple, coarse: tuple, lu: tuple, work: tuple):
-        self.fine, self.coarse, self.lu, self.work = fine, coarse, lu, work
+    def __init__(self, fine: tuple, coarse: tuple, coarsest: tuple, work: tuple):
+        self.fine, self.coarse, self.coarsest, self.work = fine, coarse, coarsest, work
         self.shape = (int(coarse[0][1]), int(coarse[0][1]))
 
     @classmethod
-    def direct(cls, A) -> PackedCycle:
-        """z = A^-1 r by the sparse LU factors of A, without smoothed levels (A diagonal: Jacobi).
+    def direct(cls, A, dense: bool = False) -> PackedCycle:
+        """z = A^-1 r without smoothed levels: by the sparse LU factors of A (A diagonal:
+        Jacobi), or by its dense pseudo-inverse.
 
         Parameters
         ----------
         A : sparse matrix, shape (m, m)
-            Nonsingular.
+            Nonsingular for the factors.
+        dense : bool
+            The pseudo-inverse (for a few rows).
         """
         m = A.shape[0]
         none = _pack_csr([])
@@ -296,7 +301,7 @@ class PackedCycle:
                 np.zeros(1, np.int64), False)
         coarse = (np.array([0, m], np.int64), none, none, none, np.empty(0, np.int64), np.empty(0),
                   (np.zeros(1, np.int64), np.empty(0, np.int64)), np.zeros(1, np.int64))
-        return cls(fine, coarse, _factors(A), tuple(np.empty(m) for _ in range(4)))
+        return cls(fine, coarse, _direct(A, dense), tuple(np.empty(m) for _ in range(4)))
 
     def apply(self, r: np.ndarray) -> np.ndarray:
         """z = M r (one call of ``krylov_kernels.vcycle``).
@@ -312,7 +317,7 @@ class PackedCycle:
         from . import krylov_kernels
         m = self.shape[0]
         self.work[1][:m] = r
-        krylov_kernels.vcycle(self.fine, self.coarse, self.lu, self.work)
+        krylov_kernels.vcycle(self.fine, self.coarse, self.coarsest, self.work)
         return self.work[0][:m].copy()
 
 

@@ -73,6 +73,6 @@ def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-
         raise ValueError(f"M: a preconditioner of shape {M.shape} for a matrix of shape {A.shape}")
     x = np.zeros(len(b)) if x0 is None else np.array(x0, dtype=float)
     iterations, converged = krylov_kernels.cg(np.asarray(A.indptr, np.int64), np.asarray(A.indices, np.int32),
-                                              A.data, b, x, float(rtol), int(maxiter), M.fine, M.coarse, M.lu,
+                                              A.data, b, x, float(rtol), int(maxiter), M.fine, M.coarse, M.coarsest,
                                               M.work, np.empty(len(b)), np.empty(len(b)))
     return CGResult(x, int(iterations), bool(converged))

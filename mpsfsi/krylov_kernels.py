@@ -8,7 +8,8 @@ compiled code, on the same parallel kernels (``csr_kernels``).
 
 The cycle comes packed (``mpsfsi.amg.PackedCycle``): levels 0..L-1 are smoothed (a
 forward block Gauss-Seidel sweep from zero before the coarse correction, a backward one
-after, as ``amg.VCycle``), level L is solved by the sparse LU factors of its matrix.
+after, as ``amg.VCycle``), level L is solved directly: by the sparse LU factors of its
+matrix, or by its dense pseudo-inverse (the hierarchy's coarse solver).
 Several CSR matrices are packed as one tuple (ptr_off, ent_off, indptr, indices, data):
 matrix k has the row pointers indptr[ptr_off[k]:ptr_off[k + 1]] (counted from its own
 first entry) and the entries ent_off[k]:ent_off[k + 1] of indices and data. Vectors of
@@ -29,11 +30,20 @@ def csr_at(pack, k):
 
 
 @njit_serial
-def lu_solve(lu, b, x, y):
-    """x = A^-1 b from SuperLU's factors Pr A Pc = L U: L and U as CSR, perm_r, perm_c
-    (``scipy.sparse.linalg.splu``); y, shape of b, is scratch. Serial: the coarsest level."""
-    l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, perm_r, perm_c = lu
+def direct_solve(coarsest, b, x, y):
+    """x = C b with the dense matrix C (a pseudo-inverse) where ``coarsest`` holds one, else
+    x = A^-1 b from SuperLU's factors Pr A Pc = L U (``scipy.sparse.linalg.splu``):
+    ``coarsest`` = (C, L and U as CSR, perm_r, perm_c), C of shape (0, 0) for the factors.
+    y, shape of b, is scratch. Serial: the coarsest level."""
+    dense, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, perm_r, perm_c = coarsest
     n = len(b)
+    if dense.shape[0] > 0:
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += dense[i, j] * b[j]
+            x[i] = s
+        return
     for k in range(n):
         y[U(perm_r[k])] = b[k]
     for i in range(n):
@@ -72,7 +82,7 @@ def _level(k, fine, coarse):
 
 
 @njit_serial
-def vcycle(fine, coarse, lu, work):
+def vcycle(fine, coarse, coarsest, work):
     """One V-cycle from zero: x = M b at level 0 of the work vectors (x, b, r, scratch).
 
     Parameters
@@ -88,8 +98,8 @@ def vcycle(fine, coarse, lu, work):
         and restrictions of levels 0..L-1 (packs); the split rows and inverse diagonals
         of levels 1..L-1 (packed by rows); their row blocks (blk_off, starts), matrix k
         at starts[blk_off[k - 1]:blk_off[k]]; whether each level's pre-smoothing is fused.
-    lu : tuple
-        Factors of level L (:func:`lu_solve`).
+    coarsest : tuple
+        The solve of level L (:func:`direct_solve`).
     work : tuple
         (x, b, r, scratch), packed by rows; level 0's b is read, its x written.
     """
@@ -109,7 +119,7 @@ def vcycle(fine, coarse, lu, work):
         r_ptr, r_idx, r_val = csr_at(r_pack, k)
         ck.matvec(r_ptr, r_idx, r_val, r, bs[hi:top])
     lo, hi = row_off[levels], row_off[levels + 1]
-    lu_solve(lu, bs[lo:hi], xs[lo:hi], scratch[lo:hi])
+    direct_solve(coarsest, bs[lo:hi], xs[lo:hi], scratch[lo:hi])
     for k in range(levels - 1, -1, -1):
         indptr, indices, data, mid, inv_diag, starts, fuse = _level(k, fine, coarse)
         lo, hi, top = row_off[k], row_off[k + 1], row_off[k + 2]
@@ -119,7 +129,7 @@ def vcycle(fine, coarse, lu, work):
 
 
 @njit_serial
-def cg(indptr, indices, data, b, x, rtol, maxiter, fine, coarse, lu, work, p, q):
+def cg(indptr, indices, data, b, x, rtol, maxiter, fine, coarse, coarsest, work, p, q):
     """Solve A x = b (A symmetric positive definite, CSR) by conjugate gradients
     preconditioned by :func:`vcycle`, in place of x (the initial guess).
 
@@ -135,7 +145,7 @@ def cg(indptr, indices, data, b, x, rtol, maxiter, fine, coarse, lu, work, p, q)
     x : ndarray, shape (m,), in/out
     rtol : float
     maxiter : int
-    fine, coarse, lu, work
+    fine, coarse, coarsest, work
         As for :func:`vcycle`.
     p, q : ndarray, shape (m,), scratch
 
@@ -159,7 +169,7 @@ def cg(indptr, indices, data, b, x, rtol, maxiter, fine, coarse, lu, work, p, q)
     for iteration in range(maxiter):
         if rr < tol2:
             return iteration, True
-        vcycle(fine, coarse, lu, work)
+        vcycle(fine, coarse, coarsest, work)
         rz = ck.vector_dot(r, z)
         if iteration == 0:
             p[:] = z

@@ -241,10 +241,12 @@ def test_a_cycle_without_row_blocks_cannot_be_packed():
         VCycle(pyamg.smoothed_aggregation_solver(A)).packed()
 
 
-def test_a_coarse_level_with_an_empty_row_is_solved_as_by_a_pseudo_inverse():
-    """An aggregate whose candidate vanished gives a zero column of P and an empty row of
-    the coarse matrix: the packed cycle solves that level with a unit diagonal there,
-    as PyAMG's pseudo-inverse does (its right-hand side is 0)."""
+def test_a_pseudo_inverse_coarse_solver_stays_one_in_the_packed_cycle():
+    """The coarsest level of a hierarchy with PyAMG's 'pinv' coarse solver (the small PPEs')
+    is solved by the same dense pseudo-inverse in the packed cycle, also where it is
+    singular: an aggregate whose candidate vanished gives a zero column of P and an empty
+    row of the coarse matrix (the 2D gate's PPE coarsened to such a 1 x 1 level, on which
+    sparse LU stops: "Factor is exactly singular")."""
     A = pyamg.gallery.poisson((20, 20), format="csr")
     ml = smoothed_aggregation(A, 0.0, 30, blocks=2)
     levels = ml.levels
