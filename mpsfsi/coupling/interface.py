@@ -240,18 +240,21 @@ class Interface:
     def leaked(self, x_fluid: np.ndarray, passed_under: np.ndarray | None = None) -> int:
         """How many of the fluid particles ``x_fluid`` got through the body.
 
-        A particle is right behind the body when its nearest far-layer (second ghost)
-        interface particle is within 2 l0 and the particle is behind it along the current
-        fibre. It counts when it is there more than 2 l0 above the lowest wall-layer
-        particle and has not been there lower down before (see
-        :class:`~mpsfsi.scene.LeakProbe`).
+        A particle is downstream of the body when it is behind its nearest far-layer
+        (second ghost) interface particle along the current fibre, and right behind the
+        body when that particle is also within 2 l0. It counts when it is right behind
+        the body more than 2 l0 above the lowest wall-layer particle and has not been
+        downstream lower down before (see :class:`~mpsfsi.scene.LeakProbe`): water that
+        flowed under a free end, on to the end wall and back to the gate's downstream
+        face is not a leak (in a 2D gate run such a particle came back at 0.29 s and
+        counted while only the particles right behind the body were remembered).
 
         Parameters
         ----------
         x_fluid : ndarray, shape (m, D), m
             Positions of the fluid particles.
         passed_under : ndarray of bool, shape (m,), optional
-            The particles found right behind the body lower down at earlier calls, set
+            The particles found downstream of the body lower down at earlier calls, set
             here for those found there now: water that flowed under a free end and
             rose behind it. Without it, every particle high up behind the body counts.
 
@@ -264,14 +267,13 @@ class Interface:
         x = self.positions()[:, :d]
         far = np.nonzero(self.layer == LAYERS - 1)[0]
         n = self.normals()[far, :d]
-        dist, j = cKDTree(x[far]).query(x_fluid, distance_upper_bound=2 * self.l0)
-        behind = np.isfinite(dist)
-        k = np.flatnonzero(behind)
-        behind[k] = np.einsum("ij,ij->i", x_fluid[k] - x[far][j[k]], n[j[k]]) < 0
+        dist, j = cKDTree(x[far]).query(x_fluid)
+        downstream = np.einsum("ij,ij->i", x_fluid - x[far][j], n[j]) < 0
+        behind = downstream & (dist <= 2 * self.l0)
         above = x_fluid[:, 1] > x[self.wall, 1].min() + 2 * self.l0
         if passed_under is None:
             return int(np.count_nonzero(behind & above))
-        passed_under |= behind & ~above
+        passed_under |= downstream & ~above
         return int(np.count_nonzero(behind & above & ~passed_under))
 
     # --- forces ---------------------------------------------------------------

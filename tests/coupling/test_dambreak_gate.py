@@ -79,6 +79,12 @@ def test_leak_probe_counts_only_water_behind_the_gate(model):
     np.testing.assert_array_equal(under, [True, False])
     assert itf.leaked(np.array([behind, behind]), under) == 1
     np.testing.assert_array_equal(under, [True, False])
+    # nor is water that went under it, on along the floor and back up to the gate's face
+    downstream = [0.3, 0.005]
+    under = np.zeros(2, bool)
+    assert itf.leaked(np.array([downstream, upstream]), under) == 0
+    np.testing.assert_array_equal(under, [True, False])
+    assert itf.leaked(np.array([behind, upstream]), under) == 0
 
 
 def test_gate_2d_opens_without_leaking():
