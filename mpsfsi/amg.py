@@ -170,9 +170,10 @@ class VCycle:
 
     def packed(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> PackedCycle:
         """The cycle of :meth:`operator` (the same sweeps and transfers) in the arrays of the
-        Numba CG (``krylov_kernels``). The coarsest level is solved by the sparse LU
-        factors of its matrix where the hierarchy's coarse solver is :class:`SparseLU`,
-        else by its dense pseudo-inverse (PyAMG's 'pinv'; for a few rows).
+        Numba CG (``krylov_kernels``). The coarsest level is solved by the dense inverse of
+        its matrix (by its sparse LU factors above :data:`DENSE_MAX` rows) where the
+        hierarchy's coarse solver is :class:`SparseLU`, else by its dense pseudo-inverse
+        (PyAMG's 'pinv'; for a few rows).
 
         Parameters
         ----------
@@ -232,7 +233,11 @@ class VCycle:
         coarse = (row_off, _pack_csr([lv.A for lv in coarse_levels]), None, None, mids, inv_diags,
                   (blk_off, starts.astype(np.int64)), fused)
         work = tuple(np.empty(row_off[-1]) for _ in range(4))
-        return coarse, _direct(self.ml.levels[-1].A, not isinstance(self.ml.coarse_solver, SparseLU)), work
+        coarsest = self.ml.levels[-1].A
+        how = "inverse" if coarsest.shape[0] <= DENSE_MAX else "lu"
+        if not isinstance(self.ml.coarse_solver, SparseLU):
+            how = "pinv"
+        return coarse, _direct(coarsest, how), work
 
 
 def _pack_csr(matrices) -> tuple:
@@ -247,19 +252,31 @@ def _pack_csr(matrices) -> tuple:
             join([M.indices for M in matrices], np.int32), join([M.data for M in matrices], np.float64))
 
 
-def _direct(A, dense: bool) -> tuple:
-    """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: its dense
-    pseudo-inverse (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver) if ``dense``,
-    else SuperLU's factors Pr A Pc = L U."""
-    if dense:
-        none = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0))
-        return (scipy.linalg.pinv(sp.csr_matrix(A).toarray()), *none, *none, np.empty(0, np.int64),
-                np.empty(0, np.int64))
-    lu = spla.splu(sp.csc_matrix(A, dtype=np.float64))
-    L, U = lu.L.tocsr(), lu.U.tocsr()
-    return (np.empty((0, 0)), L.indptr.astype(np.int64), L.indices.astype(np.int32), L.data,
-            U.indptr.astype(np.int64), U.indices.astype(np.int32), U.data, lu.perm_r.astype(np.int64),
-            lu.perm_c.astype(np.int64))
+DENSE_MAX = 2000
+"""Rows up to which a packed cycle solves its coarsest level (that of a :class:`SparseLU`
+hierarchy) by a dense inverse instead of sparse LU factors. A coarse level's factors are
+nearly full: on the 378-row coarsest level of the 2D dam break's PPE at L/40 (14,026
+entries) L and U hold 25,163 entries each, and their substitutions took 131 us against
+61 us through SuperLU's own solve, and the product with the dense inverse, column by
+column (it vectorises), 27 us (scratch timings, each call from Python)."""
+
+
+def _direct(A, how: str) -> tuple:
+    """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: how = 'pinv', its
+    dense pseudo-inverse (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver); 'inverse',
+    its dense inverse; 'lu', SuperLU's factors Pr A Pc = L U, each as its strict triangle
+    (CSR) and inverse diagonal."""
+    A = sp.csr_matrix(A, dtype=np.float64)
+    none = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0), np.empty(0))
+    if how != "lu":
+        C = scipy.linalg.pinv(A.toarray()) if how == "pinv" else np.linalg.inv(A.toarray())
+        return (np.ascontiguousarray(C.T), *none, *none, np.empty(0, np.int64), np.empty(0, np.int64))
+    lu = spla.splu(sp.csc_matrix(A))
+    factors = []
+    for F, triangle in ((lu.L, sp.tril), (lu.U, sp.triu)):
+        strict = triangle(F, -1 if triangle is sp.tril else 1, format="csr")
+        factors += [strict.indptr.astype(np.int64), strict.indices.astype(np.int32), strict.data, 1.0 / F.diagonal()]
+    return (np.empty((0, 0)), *factors, lu.perm_r.astype(np.int64), lu.perm_c.astype(np.int64))
 
 
 class PackedCycle:
@@ -301,7 +318,7 @@ class PackedCycle:
                 np.zeros(1, np.int64), False)
         coarse = (np.array([0, m], np.int64), none, none, none, np.empty(0, np.int64), np.empty(0),
                   (np.zeros(1, np.int64), np.empty(0, np.int64)), np.zeros(1, np.int64))
-        return cls(fine, coarse, _direct(A, dense), tuple(np.empty(m) for _ in range(4)))
+        return cls(fine, coarse, _direct(A, "pinv" if dense else "lu"), tuple(np.empty(m) for _ in range(4)))
 
     def apply(self, r: np.ndarray) -> np.ndarray:
         """z = M r (one call of ``krylov_kernels.vcycle``).

@@ -31,39 +31,28 @@ def csr_at(pack, k):
 
 @njit_serial
 def direct_solve(coarsest, b, x, y):
-    """x = C b with the dense matrix C (a pseudo-inverse) where ``coarsest`` holds one, else
-    x = A^-1 b from SuperLU's factors Pr A Pc = L U (``scipy.sparse.linalg.splu``):
-    ``coarsest`` = (C, L and U as CSR, perm_r, perm_c), C of shape (0, 0) for the factors.
-    y, shape of b, is scratch. Serial: the coarsest level."""
-    dense, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, perm_r, perm_c = coarsest
+    """x = C b with a dense C (an inverse or pseudo-inverse, stored transposed) where
+    ``coarsest`` holds one, else x = A^-1 b from SuperLU's factors Pr A Pc = L U
+    (``scipy.sparse.linalg.splu``): ``coarsest`` = (C^T, the strictly lower part of L as
+    CSR and L's inverse diagonal, the strictly upper part of U and its inverse diagonal,
+    perm_r, perm_c), C^T of shape (0, 0) for the factors. y, shape of b, is scratch.
+    Serial (the coarsest level); a row's sum runs in two partial sums
+    (``csr_kernels.dot``): the substitutions are chains of dependent additions."""
+    dense, l_ptr, l_idx, l_val, l_inv, u_ptr, u_idx, u_val, u_inv, perm_r, perm_c = coarsest
     n = len(b)
     if dense.shape[0] > 0:
-        for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += dense[i, j] * b[j]
-            x[i] = s
+        x[:] = 0.0
+        for j in range(n):              # x += C[:, j] b_j, C stored transposed: contiguous, vectorised
+            bj = b[j]
+            for i in range(n):
+                x[i] += dense[j, i] * bj
         return
     for k in range(n):
         y[U(perm_r[k])] = b[k]
     for i in range(n):
-        s, d = y[i], 1.0
-        for e in range(U(l_ptr[i]), U(l_ptr[i + 1])):
-            j = U(l_idx[e])
-            if j < U(i):
-                s -= l_val[e] * y[j]
-            elif j == U(i):
-                d = l_val[e]
-        y[i] = s / d
+        y[i] = (y[i] - ck.dot(l_idx, l_val, y, U(l_ptr[i]), U(l_ptr[i + 1]))) * l_inv[i]
     for i in range(n - 1, -1, -1):
-        s, d = y[i], 1.0
-        for e in range(U(u_ptr[i]), U(u_ptr[i + 1])):
-            j = U(u_idx[e])
-            if j > U(i):
-                s -= u_val[e] * y[j]
-            elif j == U(i):
-                d = u_val[e]
-        y[i] = s / d
+        y[i] = (y[i] - ck.dot(u_idx, u_val, y, U(u_ptr[i]), U(u_ptr[i + 1]))) * u_inv[i]
     for k in range(n):
         x[k] = y[U(perm_c[k])]
 
