@@ -387,7 +387,8 @@ class PPESolver:
         the primal-dual active-set method (Hintermueller, Ito & Kunisch 2003; finite and
         monotone for the M-matrix of Eq 6): a free row whose pressure comes out negative
         becomes a p = 0 row of the next pass (its row and column of A replaced by
-        ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface),
+        ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface, in its
+        own pattern: ``ppe_kernels.zero_rows``),
         and a p = 0 row whose equation asks for a positive pressure (w < 0) is freed
         again, until the set settles (at most ``MAX_PASSES`` passes) or within the
         solver's tolerance. ``dependent`` adds the rows that follow from the set.
@@ -419,13 +420,14 @@ class PPESolver:
             keep = (~tension).astype(float)
             At = A
             if tension.any():
-                D = sp.diags(keep)
-                At = (D @ A @ D + sp.diags(tension * diag_surface)).tocsr()
+                data = np.empty_like(A.data)
+                pk.zero_rows(A.indptr, A.indices, A.data, tension, diag_surface, data)
+                At = sp.csr_matrix((data, A.indices.copy(), A.indptr), shape=A.shape)
             result = self.solve(At, b * keep, x0 * keep, ids)
             iterations, rebuilt = iterations + result.iterations, rebuilt or result.rebuilt
             if not result.converged:
                 break
-            p, w = result.p, A @ result.p - b
+            p, w = result.p, sparse.matvec(A, result.p) - b
             p_tol, w_tol = self.tol * np.abs(p).max(initial=0.0), self.tol * np.abs(b).max(initial=0.0)
             new = free & np.where(tension, w > -w_tol, p < -p_tol)
             if dependent is not None:

@@ -201,3 +201,27 @@ def dirichlet_source(x, nbr, cnt, rows, row_of, surface, re, coef, p_fixed, out)
                 r2 += (x[j, d] - x[i, d]) ** 2
             acc += coef * weight(np.sqrt(r2), re) * p_fixed[j]
         out[k] += acc
+
+
+@njit
+def zero_rows(indptr, indices, data, zero, diag, out):
+    """The values of a square CSR matrix with the rows and columns ``zero`` replaced by p = 0
+    rows, in its own pattern: out[e] = diag on the diagonal of such a row, 0 elsewhere in
+    its row and column, data[e] otherwise (D A D + diag(zero) diag, D = diag(~zero)).
+
+    Parameters
+    ----------
+    indptr, indices, data : CSR arrays of A, shape (m, m)
+    zero : ndarray, shape (m,), bool
+    diag : float
+    out : ndarray, shape (nnz,), out
+    """
+    for k in prange(len(zero)):
+        for e in range(U(indptr[k]), U(indptr[k + 1])):
+            j = U(indices[e])
+            if zero[k]:
+                out[e] = diag if j == U(k) else 0.0
+            elif zero[j]:
+                out[e] = 0.0
+            else:
+                out[e] = data[e]

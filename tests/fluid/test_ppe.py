@@ -1,6 +1,7 @@
 """PPE matrix (Eqs 6, 8): symmetric positive definite CSR; Krylov solves match a direct solve."""
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mpsfsi.fluid import ppe
@@ -111,3 +112,19 @@ def test_a_small_ppe_still_coarsens():
     levels = ppe.amg_hierarchy(A, 0.0).levels
     assert A.shape[0] < ppe.MAX_COARSE and len(levels) > 1
     assert levels[-1].A.shape[0] <= ppe.SMALL_COARSE
+
+
+def test_zero_rows_replaces_rows_and_columns_in_the_same_pattern():
+    """The active-set pass's matrix (``ppe_kernels.zero_rows``): D A D + diag(zero) d with
+    D = diag(~zero), in A's own pattern."""
+    from mpsfsi.fluid import ppe_kernels
+
+    rng = np.random.default_rng(11)
+    A = sp.random(80, 80, density=0.1, random_state=rng, format="csr")
+    A = (A + A.T + sp.eye(80)).tocsr()
+    zero = rng.random(80) < 0.3
+    out = np.empty_like(A.data)
+    ppe_kernels.zero_rows(A.indptr, A.indices, A.data, zero, 7.5, out)
+    D = sp.diags((~zero).astype(float))
+    reference = (D @ A @ D + sp.diags(7.5 * zero)).toarray()
+    np.testing.assert_array_equal(sp.csr_matrix((out, A.indices, A.indptr), shape=A.shape).toarray(), reference)
