@@ -37,11 +37,21 @@ class CGResult:
     converged: bool
 
 
+SERIAL_MAX_NNZ = 40_000
+"""Most entries of a matrix whose CG runs on one thread: on a small PPE the parallel loops'
+start-up costs more than the second thread saves. One solve of the PPE of the 2D column at
+L/20 (1,002 rows, 21,484 entries, 7 iterations) took 655 / 659 us on one thread against
+736 / 885 us on two; at L/40 (3,602 rows, 89,100 entries) 2,062 / 2,096 against 1,674 /
+2,407 us (scratch timing, the same hierarchy). The result does not depend on the thread
+count (the sweeps' row blocks are the hierarchy's, the sums' chunks fixed)."""
+
+
 def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-8,
        maxiter: int = 1000) -> CGResult:
     """Solve A x = b for a symmetric positive definite A by preconditioned conjugate gradients.
 
-    The whole solve is one Numba call (``krylov_kernels.cg``).
+    The whole solve is one Numba call (``krylov_kernels.cg``), on one thread for a matrix of
+    at most :data:`SERIAL_MAX_NNZ` entries.
 
     Parameters
     ----------
@@ -62,6 +72,8 @@ def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-
     -------
     CGResult
     """
+    import numba
+
     from . import krylov_kernels          # Numba, loaded at the first solve (as in ``sparse``)
     from .amg import PackedCycle
 
@@ -72,7 +84,13 @@ def cg(A, b: np.ndarray, x0: np.ndarray | None = None, M=None, rtol: float = 1e-
     if M.shape != A.shape:
         raise ValueError(f"M: a preconditioner of shape {M.shape} for a matrix of shape {A.shape}")
     x = np.zeros(len(b)) if x0 is None else np.array(x0, dtype=float)
-    iterations, converged = krylov_kernels.cg(np.asarray(A.indptr, np.int64), np.asarray(A.indices, np.int32),
-                                              A.data, b, x, float(rtol), int(maxiter), M.fine, M.coarse, M.coarsest,
-                                              M.work, np.empty(len(b)), np.empty(len(b)))
+    threads = numba.get_num_threads()
+    if A.nnz <= SERIAL_MAX_NNZ:
+        numba.set_num_threads(1)
+    try:
+        iterations, converged = krylov_kernels.cg(np.asarray(A.indptr, np.int64), np.asarray(A.indices, np.int32),
+                                                  A.data, b, x, float(rtol), int(maxiter), M.fine, M.coarse, M.coarsest,
+                                                  M.work, np.empty(len(b)), np.empty(len(b)))
+    finally:
+        numba.set_num_threads(threads)
     return CGResult(x, int(iterations), bool(converged))

@@ -94,7 +94,8 @@ def test_cg_with_a_packed_cycle_solves_in_fewer_iterations_on_any_thread_count()
     and on all (the sweeps depend on the row blocks, the sums on fixed chunks)."""
     from mpsfsi.amg import VCycle, smoothed_aggregation
 
-    A = laplacian_2d(80)
+    A = laplacian_2d(120)
+    assert A.nnz > krylov.SERIAL_MAX_NNZ            # above it, CG runs on all threads
     b = np.random.default_rng(6).standard_normal(A.shape[0])
     exact = spla.spsolve(A.tocsc(), b)
     cycle = VCycle(smoothed_aggregation(A, 0.0, 50, blocks=2), blocks=2)
@@ -112,6 +113,9 @@ def test_cg_with_a_packed_cycle_solves_in_fewer_iterations_on_any_thread_count()
     assert np.max(abs(res.x - exact)) <= 1e-8 * np.max(abs(exact))
     assert res.iterations * 5 <= jacobi.iterations
     assert all(np.array_equal(res.x, other.x) and res.iterations == other.iterations for other in results[1:])
+    # a small solve runs on one thread and gives the threads back
+    small = laplacian_2d(20)
+    assert krylov.cg(small, np.ones(small.shape[0])).converged and numba.get_num_threads() == before
     z = np.random.default_rng(7).standard_normal(A.shape[0])
     dots = []
     try:
