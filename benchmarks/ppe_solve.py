@@ -12,26 +12,15 @@ of the 2D speed case (20,000 fluid particles).
     python benchmarks/ppe_solve.py [--n 20 40 100] [--steps 30] [--repeat 50]
 """
 import argparse
-import time
 
-import numpy as np
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from dambreak_2d import dam_break
+from fluid_step import median_of
 from mpsfsi import krylov, krylov_kernels
 from mpsfsi.amg import PackedCycle
 from mpsfsi.fluid import ppe
-
-
-def median_time(fn, repeat):
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main():
@@ -54,11 +43,12 @@ def main():
         tol = solver.params.ppe_tol
         jacobi = PackedCycle.direct(sp.diags(A.diagonal(), format="csr"))
         M = cycle.packed(A)
-        t_cycle = median_time(lambda: krylov_kernels.vcycle(M.fine, M.coarse, M.coarsest, M.work), 20 * args.repeat)
+        M.apply(b)                                      # compilation
+        t_cycle = median_of(lambda: krylov_kernels.vcycle(M.fine, M.coarse, M.coarsest, M.work), 20 * args.repeat)
         for name, solve in (("amg", lambda: krylov.cg(A, b, None, cycle.packed(A), tol, 1000)),
                             ("jacobi", lambda: krylov.cg(A, b, None, jacobi, tol, 5000))):
-            t = median_time(solve, args.repeat)
-            its = solve().iterations
+            its = solve().iterations                    # and compilation
+            t = median_of(solve, args.repeat)
             print(f"{n:>5} {A.shape[0]:>7} {A.nnz:>8}  {levels:<20} {name:>7} {its:>4} {t * 1e6:>14.0f} "
                   f"{t / its * 1e6:>11.1f} {t_cycle * 1e6 if name == 'amg' else float('nan'):>12.1f}")
 

@@ -18,7 +18,7 @@ are packed the same way, level k at rows row_off[k]:row_off[k + 1]. A cycle of n
 smoothed level is the direct solve alone: with the factors of A's diagonal, Jacobi.
 """
 from . import csr_kernels as ck
-from ._jit import U, njit_serial
+from ._jit import njit_serial
 
 
 @njit_serial
@@ -36,8 +36,7 @@ def direct_solve(coarsest, b, x, y):
     (``scipy.sparse.linalg.splu``): ``coarsest`` = (C^T, the strictly lower part of L as
     CSR and L's inverse diagonal, the strictly upper part of U and its inverse diagonal,
     perm_r, perm_c), C^T of shape (0, 0) for the factors. y, shape of b, is scratch.
-    Serial (the coarsest level); a row's sum runs in two partial sums
-    (``csr_kernels.dot``): the substitutions are chains of dependent additions."""
+    Serial (the coarsest level)."""
     dense, l_ptr, l_idx, l_val, l_inv, u_ptr, u_idx, u_val, u_inv, perm_r, perm_c = coarsest
     n = len(b)
     if dense.shape[0] > 0:
@@ -48,13 +47,19 @@ def direct_solve(coarsest, b, x, y):
                 x[i] += dense[j, i] * bj
         return
     for k in range(n):
-        y[U(perm_r[k])] = b[k]
+        y[perm_r[k]] = b[k]
     for i in range(n):
-        y[i] = (y[i] - ck.dot(l_idx, l_val, y, U(l_ptr[i]), U(l_ptr[i + 1]))) * l_inv[i]
+        s = y[i]
+        for e in range(l_ptr[i], l_ptr[i + 1]):
+            s -= l_val[e] * y[l_idx[e]]
+        y[i] = s * l_inv[i]
     for i in range(n - 1, -1, -1):
-        y[i] = (y[i] - ck.dot(u_idx, u_val, y, U(u_ptr[i]), U(u_ptr[i + 1]))) * u_inv[i]
+        s = y[i]
+        for e in range(u_ptr[i], u_ptr[i + 1]):
+            s -= u_val[e] * y[u_idx[e]]
+        y[i] = s * u_inv[i]
     for k in range(n):
-        x[k] = y[U(perm_c[k])]
+        x[k] = y[perm_c[k]]
 
 
 @njit_serial
