@@ -256,9 +256,10 @@ DENSE_MAX = 2000
 """Rows up to which a packed cycle solves its coarsest level (that of a :class:`SparseLU`
 hierarchy) by a dense inverse instead of sparse LU factors. A coarse level's factors are
 nearly full: on the 378-row coarsest level of the 2D dam break's PPE at L/40 (14,026
-entries) L and U hold 25,163 entries each, and their substitutions took 131 us against
-61 us through SuperLU's own solve, and the product with the dense inverse, column by
-column (it vectorises), 27 us (scratch timings, each call from Python)."""
+entries) L and U hold 25,163 entries each, and their substitutions (then with a branch
+per entry) took 131 us against 61 us through SuperLU's own solve, and the product with
+the dense inverse, column by column (it vectorises), 27 us (scratch timings, each call
+from Python)."""
 
 
 def _direct(A, how: str) -> tuple:
