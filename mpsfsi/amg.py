@@ -170,10 +170,9 @@ class VCycle:
 
     def packed(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> PackedCycle:
         """The cycle of :meth:`operator` (the same sweeps and transfers) in the arrays of the
-        Numba CG (``krylov_kernels``). The coarsest level is solved by the dense inverse of
-        its matrix (by its sparse LU factors above :data:`DENSE_MAX` rows) where the
-        hierarchy's coarse solver is :class:`SparseLU`, else by its dense pseudo-inverse
-        (PyAMG's 'pinv'; for a few rows).
+        Numba CG (``krylov_kernels``). The coarsest level is solved by the dense
+        pseudo-inverse of its matrix (by its sparse LU factors above :data:`DENSE_MAX`
+        rows), whatever the hierarchy's coarse solver.
 
         Parameters
         ----------
@@ -194,10 +193,10 @@ class VCycle:
             raise ValueError("VCycle.packed: blocks = None; the packed cycle smooths in row blocks (give blocks)")
         if rows is not None and A is None:
             raise ValueError("rows: a permutation of the rows needs the matrix A they index")
-        dense = not isinstance(self.ml.coarse_solver, SparseLU)
         if not self.levels:                 # a single level: the direct solve of its own matrix, not A's
             coarsest = sp.csr_matrix(self.ml.levels[-1].A)
-            return PackedCycle.direct(coarsest if rows is None else coarsest[rows][:, rows], dense)
+            return PackedCycle.direct(coarsest if rows is None else coarsest[rows][:, rows],
+                                      dense=coarsest.shape[0] <= DENSE_MAX)
         if self._pack is None:
             self._pack = self._coarse_pack()
         coarse, coarsest, work = self._pack
@@ -234,10 +233,7 @@ class VCycle:
                   (blk_off, starts.astype(np.int64)), fused)
         work = tuple(np.empty(row_off[-1]) for _ in range(4))
         coarsest = self.ml.levels[-1].A
-        how = "inverse" if coarsest.shape[0] <= DENSE_MAX else "lu"
-        if not isinstance(self.ml.coarse_solver, SparseLU):
-            how = "pinv"
-        return coarse, _direct(coarsest, how), work
+        return coarse, _direct(coarsest, coarsest.shape[0] <= DENSE_MAX), work
 
 
 def _pack_csr(matrices) -> tuple:
@@ -253,25 +249,27 @@ def _pack_csr(matrices) -> tuple:
 
 
 DENSE_MAX = 2000
-"""Rows up to which a packed cycle solves its coarsest level (that of a :class:`SparseLU`
-hierarchy) by a dense inverse instead of sparse LU factors. A coarse level's factors are
-nearly full: on the 378-row coarsest level of the 2D dam break's PPE at L/40 (14,026
-entries) L and U hold 25,163 entries each, and their substitutions (then with a branch
-per entry) took 131 us against 61 us through SuperLU's own solve, and the product with
-the dense inverse, column by column (it vectorises), 27 us (scratch timings, each call
-from Python)."""
+"""Rows up to which a packed cycle solves its coarsest level by the dense pseudo-inverse of
+its matrix (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver) instead of sparse LU
+factors. The pseudo-inverse also takes the singular coarse levels that occur (the 2D
+gate's PPE coarsened to a 1 x 1 zero level, an aggregate whose candidate vanished; with
+LU factors of the small PPEs' coarse levels its solve missed its tolerance at t = 0.315 s).
+A coarse level's factors are nearly full: on the 378-row coarsest level of the 2D dam
+break's PPE at L/40 (14,026 entries) L and U hold 25,163 entries each, and their
+substitutions (then with a branch per entry) took 131 us against 61 us through SuperLU's
+own solve, and the product with the dense matrix, column by column (it vectorises), 27
+us (scratch timings, each call from Python)."""
 
 
-def _direct(A, how: str) -> tuple:
-    """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: how = 'pinv', its
-    dense pseudo-inverse (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver); 'inverse',
-    its dense inverse; 'lu', SuperLU's factors Pr A Pc = L U, each as its strict triangle
-    (CSR) and inverse diagonal."""
+def _direct(A, dense: bool) -> tuple:
+    """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: its dense
+    pseudo-inverse (``scipy.linalg.pinv``) if ``dense``, else SuperLU's factors
+    Pr A Pc = L U, each as its strict triangle (CSR) and inverse diagonal."""
     A = sp.csr_matrix(A, dtype=np.float64)
     none = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0), np.empty(0))
-    if how != "lu":
-        C = scipy.linalg.pinv(A.toarray()) if how == "pinv" else np.linalg.inv(A.toarray())
-        return (np.ascontiguousarray(C.T), *none, *none, np.empty(0, np.int64), np.empty(0, np.int64))
+    if dense:
+        return (np.ascontiguousarray(scipy.linalg.pinv(A.toarray()).T), *none, *none, np.empty(0, np.int64),
+                np.empty(0, np.int64))
     lu = spla.splu(sp.csc_matrix(A))
     factors = []
     for F, triangle in ((lu.L, sp.tril), (lu.U, sp.triu)):
@@ -319,7 +317,7 @@ class PackedCycle:
                 np.zeros(1, np.int64), False)
         coarse = (np.array([0, m], np.int64), none, none, none, np.empty(0, np.int64), np.empty(0),
                   (np.zeros(1, np.int64), np.empty(0, np.int64)), np.zeros(1, np.int64))
-        return cls(fine, coarse, _direct(A, "pinv" if dense else "lu"), tuple(np.empty(m) for _ in range(4)))
+        return cls(fine, coarse, _direct(A, dense), tuple(np.empty(m) for _ in range(4)))
 
     def apply(self, r: np.ndarray) -> np.ndarray:
         """z = M r (one call of ``krylov_kernels.vcycle``).

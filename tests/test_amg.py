@@ -201,7 +201,7 @@ def test_smoothed_aggregation_is_pyamgs_hierarchy(shift):
 @pytest.mark.parametrize("fused", [True, False], ids=["fused pre-smoothing", "sweep then residual"])
 def test_the_packed_cycle_is_the_operators_cycle(fused, monkeypatch):
     """``VCycle.packed`` runs the same sweeps and transfers in Numba (``krylov_kernels.vcycle``);
-    its coarsest level by the LU factors, so the two agree to round-off, on the hierarchy's
+    its coarsest level by a dense pseudo-inverse, so the two agree to round-off, on the hierarchy's
     own matrix and on a permuted, changed one."""
     if not fused:
         monkeypatch.setattr(amg._Level, "FUSED_MAX_NNZ", 0)
