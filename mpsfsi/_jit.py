@@ -4,10 +4,11 @@
 cached on disk, IEEE-strict arithmetic (``fastmath=False``) so that results do not
 depend on the compiler's reassociation. ``njit_inline`` compiles the small scalar
 helpers (the kernel function W of Eq 3) that the kernels call; ``njit_serial`` the
-drivers that only call kernels (a solve's loop), whose own code has no parallel loop. ``U`` casts particle
-and row indices read from arrays: Numba indexes with an unsigned integer without its
-negative-index wraparound test, a compare and a select per access. ``spread`` orders
-the 64 row chunks of a kernel's ``prange`` so that every thread's share spans all rows.
+drivers that only call kernels (a solve's loop), whose own code has no parallel loop.
+``U`` casts particle and row indices read from arrays: Numba indexes with an unsigned
+integer without its negative-index wraparound test, a compare and a select per access.
+``spread`` orders the 64 row chunks of a kernel's ``prange`` so that every thread's
+share spans all rows.
 """
 import functools
 

@@ -383,15 +383,15 @@ class PPESolver:
                           x0: np.ndarray | None = None, ids: np.ndarray | None = None, dependent=None):
         """Solve the linear complementarity problem p >= 0, w = A p - b >= 0, p w = 0 on the rows ``free``.
 
-        Water that cannot hold tension: the rows in tension (p = 0, w > 0) are found by
-        the primal-dual active-set method (Hintermueller, Ito & Kunisch 2003; finite and
+        Water that cannot hold tension: the rows in tension (p = 0, w > 0) are found by the
+        primal-dual active-set method (Hintermueller, Ito & Kunisch 2003; finite and
         monotone for the M-matrix of Eq 6): a free row whose pressure comes out negative
         becomes a p = 0 row of the next pass (its row and column of A replaced by
-        ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface, in its
-        own pattern: ``ppe_kernels.zero_rows``),
-        and a p = 0 row whose equation asks for a positive pressure (w < 0) is freed
-        again, until the set settles (at most ``MAX_PASSES`` passes) or within the
-        solver's tolerance. ``dependent`` adds the rows that follow from the set.
+        ``diag_surface`` on the diagonal, as :func:`assemble` does for the free surface,
+        in its own pattern: ``ppe_kernels.zero_rows``), and a p = 0 row whose equation
+        asks for a positive pressure (w < 0) is freed again, until the set settles (at
+        most ``MAX_PASSES`` passes) or within the solver's tolerance. ``dependent`` adds
+        the rows that follow from the set.
 
         Parameters
         ----------
@@ -422,6 +422,8 @@ class PPESolver:
             if tension.any():
                 data = np.empty_like(A.data)
                 pk.zero_rows(A.indptr, A.indices, A.data, tension, diag_surface, data)
+                # its own column indices: the cycle may reorder a row's entries in place
+                # (``sparse.split_rows``), which must not reorder A's under A's values
                 At = sp.csr_matrix((data, A.indices.copy(), A.indptr), shape=A.shape)
             result = self.solve(At, b * keep, x0 * keep, ids)
             iterations, rebuilt = iterations + result.iterations, rebuilt or result.rebuilt
