@@ -139,10 +139,55 @@ def bin_particles(x, lo, h, dims, nchunks, cell_of, cell_start, sorted_idx):
 
 
 @njit
+def cells_near(cell_of, around, dims, reach, out):
+    """Whether each particle's cell lies within ``reach`` cells, along every axis, of a cell
+    that holds a particle of ``around``: a window of 2 reach + 1 cells slid along each
+    axis in turn over the grid's flags.
+
+    Parameters
+    ----------
+    cell_of : ndarray, shape (n,), int64
+        Cell of each particle (:func:`bin_particles`).
+    around : ndarray, shape (n,), bool
+    dims : ndarray, shape (3,), int64
+        Cells per axis (C order: the last axis is contiguous).
+    reach : int
+    out : ndarray, shape (n,), bool, out
+    """
+    ncell = dims[0] * dims[1] * dims[2]
+    held = np.zeros(ncell, np.int32)
+    for i in range(len(cell_of)):
+        if around[i]:
+            held[cell_of[i]] = 1
+    strides = (dims[1] * dims[2], dims[2], 1)
+    for axis in range(3):
+        m = dims[axis]
+        if m == 1:
+            continue
+        stride = strides[axis]
+        near = np.zeros(ncell, np.int32)
+        for line in prange(ncell // m):
+            # the line's first cell: its index with the axis' digit 0
+            base = (line // stride) * stride * m + line % stride
+            inside = 0                                  # held cells in the window [t - reach, t + reach]
+            for t in range(min(reach, m)):
+                inside += held[base + t * stride]
+            for t in range(m):
+                if t + reach < m:
+                    inside += held[base + (t + reach) * stride]
+                if t - reach - 1 >= 0:
+                    inside -= held[base + (t - reach - 1) * stride]
+                near[base + t * stride] = 1 if inside > 0 else 0
+        held = near
+    for i in prange(len(cell_of)):
+        out[i] = held[cell_of[i]] > 0
+
+
+@njit
 def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_idx, radius, short_radius, short,
-                     nbr, cnt):
-    """Neighbour lists: for each particle i, all j != i with |x_j - x_i| < radius
-    (< short_radius where ``short[i]``).
+                     listed, nbr, cnt):
+    """Neighbour lists: for each particle i with ``listed[i]``, all j != i with
+    |x_j - x_i| < radius (< short_radius where ``short[i]``); an empty list for the others.
 
     Parameters
     ----------
@@ -156,6 +201,8 @@ def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_id
     short : ndarray, shape (n,), bool
         The particles whose lists reach ``short_radius`` only, searched over
         ``short_reach`` cells (their list is a part of the full one, in the same order).
+    listed : ndarray, shape (n,), bool
+        The particles that get a list.
     nbr : ndarray, shape (n, capacity), int32, out
         ``nbr[i, :cnt[i]]`` are the neighbours of i, in cell order; capacity >= 1.
     cnt : ndarray, shape (n,), int32, out
@@ -173,6 +220,9 @@ def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_id
     for ch in prange(CHUNKS):
         first, end = chunk(ch, n)
         for i in range(first, end):
+            if not listed[i]:
+                cnt[i] = 0
+                continue
             r2, reach_i = (short_radius * short_radius, short_reach) if short[i] else (radius * radius, reach)
             c = cell_of[i]
             cz = c % dims[2]

@@ -4,6 +4,9 @@ The lists hold every pair closer than ``radius + skin`` when they were built; th
 stay valid for the pairs closer than ``radius`` until some particle has moved more
 than ``skin / 2``, so they are rebuilt only then (Verlet lists). Operators always
 test the actual distance, so a valid list gives the same sums as a fresh one.
+Lists may be built only near some particles (the fluid), where the work is: a
+particle farther away than the list radius from all of them (a tank's dry walls)
+interacts with none of them until the lists are rebuilt.
 """
 from __future__ import annotations
 
@@ -44,6 +47,8 @@ class NeighbourList:
         Particle indices sorted by cell at the last build (a locality-friendly order).
     h : ndarray, shape (D,), m
         Cell sizes.
+    listed : ndarray, shape (n,), bool
+        The particles that got a list at the last build (the others' are empty).
     builds : int
         Number of builds so far.
     """
@@ -73,12 +78,13 @@ class NeighbourList:
         self.nbr = np.zeros((0, 0), np.int32)
         self.cnt = np.zeros(0, np.int32)
         self.cell_order = np.zeros(0, np.int64)
+        self.listed = np.zeros(0, np.bool_)
         self._sub = np.zeros((0, 0), np.int32)
         self._sub_cnt = np.zeros(0, np.int32)
         self.builds = 0
         self._x_ref = None
 
-    def build(self, x: np.ndarray, short: np.ndarray | None = None) -> None:
+    def build(self, x: np.ndarray, short: np.ndarray | None = None, around: np.ndarray | None = None) -> None:
         """Rebuild the lists for positions ``x``, growing their capacity as needed.
 
         Parameters
@@ -88,6 +94,10 @@ class NeighbourList:
         short : ndarray, shape (n,), bool, optional
             The particles whose lists need reach ``short_radius`` only (of the full list,
             the pairs within it, in the same order); default none.
+        around : ndarray, shape (n,), bool, optional
+            List only the particles near these: those in the cells within ``reach`` cells
+            of a cell holding one of them along every axis, which hold every particle
+            within the list radius of them (the others get empty lists); default all.
 
         Raises
         ------
@@ -103,17 +113,26 @@ class NeighbourList:
             raise ValueError(f"particle {bad[0]} has a non-finite position {x[bad[0]].tolist()}")
         if len(self.cnt) != n:
             self.cnt = np.empty(n, np.int32)
+        self.listed = np.ones(n, np.bool_) if around is None else self._cells_near(cell_of, around)
         while True:
             if len(self.nbr) != n:
                 self.nbr = np.empty((n, max(self.nbr.shape[1], 8)), np.int32)
             overflow = nk.build_neighbours(x, self.dims, self.reach, self._short_reach, cell_of, cell_start,
                                            self.cell_order, self.radius + self.skin, self.short_radius + self.skin,
-                                           np.zeros(n, np.bool_) if short is None else short, self.nbr, self.cnt)
+                                           np.zeros(n, np.bool_) if short is None else short, self.listed,
+                                           self.nbr, self.cnt)
             if not overflow:
                 break
             self.nbr = np.empty((n, int(self.cnt.max() * 1.2) + 4), np.int32)
         self._x_ref = x.copy()
         self.builds += 1
+
+    def _cells_near(self, cell_of: np.ndarray, around: np.ndarray) -> np.ndarray:
+        """Mask of the particles (cells ``cell_of``) in the cells within ``reach`` cells of a
+        cell that holds a particle of ``around`` (mask), along every axis."""
+        out = np.empty(len(cell_of), np.bool_)
+        nk.cells_near(cell_of, np.asarray(around, dtype=np.bool_), self.dims, self.reach, out)
+        return out
 
     def is_valid(self, x: np.ndarray) -> bool:
         """Whether the lists still hold every pair of ``x`` closer than ``radius``.

@@ -332,14 +332,16 @@ class MPSSolver:
     def build_lists(self, x: np.ndarray) -> None:
         """Build the neighbour lists: the full radius for the PPE members; the gradient's
         (plus the collisions' margin) for the others (ghosts), which only the restricted
-        lists of the gradient's radius read.
+        lists of the gradient's radius read; none for the particles farther than the
+        lists' radius from all fluid (by cells: a tank's dry walls and their ghosts),
+        which stay dry (p = 0, number density 0, not free surface) until the next build.
 
         Parameters
         ----------
         x : ndarray, shape (n, D), m
             Positions in the solver's internal (cell-sorted) order.
         """
-        self._list.build(x, short=~self._member)
+        self._list.build(x, short=~self._member, around=self._kind == FLUID)
 
     @_one_blas_thread
     def step(self, dt: float | None = None) -> dict:
@@ -434,7 +436,7 @@ class MPSSolver:
             asym[m] = open_asymmetry(asym[m], wall_part[m])
             asymmetric |= np.linalg.norm(asym[m], axis=1) > self.OPEN_SURFACE * self.grad.f0
         self._surface[:] = False
-        self._surface[m] = (ratio < beta) | ((ratio <= interior) & asymmetric)
+        self._surface[m] = ((ratio < beta) | ((ratio <= interior) & asymmetric)) & self._list.listed[m]
         lap_time("density")
 
         # 4. PPE (Eq 8): one row per member, p = 0 rows on the free surface, ghosts as mirrors;

@@ -75,6 +75,27 @@ def test_short_lists_hold_the_pairs_within_their_radius(seed, dim, n, radius, fr
     assert [set(sub[i, :cnt[i]]) for i in range(len(x))] == brute_force(x, short_radius)
 
 
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), dim=st.sampled_from([2, 3]), n=st.integers(1, 150),
+       radius=st.floats(0.05, 0.3), fraction=st.floats(0.0, 0.5), skin=st.floats(0.0, 0.1),
+       reach=st.integers(1, 3))
+def test_lists_around_some_particles_hold_every_pair_near_them(seed, dim, n, radius, fraction, skin, reach):
+    """Built ``around`` some particles, every particle within radius + skin of one of them
+    has its full list; the others (in cells out of reach) have empty ones."""
+    rng = np.random.default_rng(seed)
+    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin, reach=reach)
+    x = np.concatenate([rng.uniform(0, 1, (n, dim)), on_faces(nl, dim, rng, 10)])
+    around = rng.random(len(x)) < fraction
+    nl.build(x, around=around)
+    full = brute_force(x, radius + skin)
+    near = around | np.array([any(around[j] for j in full[i]) for i in range(len(x))], dtype=bool)
+    assert np.all(nl.listed[near])
+    assert listed(nl) == [full[i] if nl.listed[i] else set() for i in range(len(x))]
+    cells = np.minimum(np.floor(x / nl.h).astype(int), nl.dims[:dim] - 1)     # the grid's last cells hold x = 1
+    far = np.array([not np.any(np.all(np.abs(cells[around] - c) <= reach, axis=1)) for c in cells], dtype=bool)
+    np.testing.assert_array_equal(nl.listed, ~far)
+
+
 def test_a_short_radius_beyond_the_radius_is_refused():
     with pytest.raises(ValueError, match="short_radius = 0.3: need 0 < short_radius <= radius = 0.2"):
         NeighbourList(np.zeros(2), np.ones(2), 0.2, short_radius=0.3)

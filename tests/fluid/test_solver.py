@@ -590,3 +590,31 @@ def test_the_lists_shared_with_the_collisions_change_nothing(monkeypatch):
     for name in ("x", "v", "p"):
         assert np.array_equal(getattr(shared, name), getattr(again, name)), name
     assert sum(k > 0 for k in kicks[:20]) >= 5         # collisions in at least 5 of the 20 steps
+
+
+def test_lists_only_near_the_water_change_nothing(monkeypatch):
+    """The lists are built only for the particles within their radius of the fluid (by
+    cells): a dam break's run is bitwise the one with lists for every particle, and the
+    far walls are dry, with number density 0 and no free-surface flag."""
+    l0 = 0.02
+    tank = ((0.0, 0.0), (1.2, 0.6))
+    parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (0.2, 0.4), l0, tank=tank))
+
+    def run(around):
+        solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, re_lap=3.1, gradient="pmin"))
+        if not around:
+            monkeypatch.setattr(solver, "build_lists", lambda x: solver._list.build(x, short=~solver._member))
+        for _ in range(40):
+            solver.step()
+        return solver
+
+    near, every = run(True), run(False)
+    for name in ("x", "v", "p"):
+        assert np.array_equal(getattr(near.particles, name), getattr(every.particles, name)), name
+    fluid = near.particles.kind == FLUID
+    np.testing.assert_array_equal(near.free_surface[fluid], every.free_surface[fluid])
+    unlisted = near._original(~near._list.listed)
+    assert unlisted.sum() > 0.3 * len(fluid)           # most of the tank's walls and ghosts
+    assert not np.any(fluid[unlisted])
+    assert np.all(near.number_density[unlisted] == 0) and not np.any(near.free_surface[unlisted])
+    assert np.all(near.particles.p[unlisted] == 0)
