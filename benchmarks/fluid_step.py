@@ -134,7 +134,8 @@ def main():
         print("\nlog-log slope of step time vs N (all particles): "
               f"{np.polyfit(n_total, t, 1)[0]:.2f}; vs the fluid particles: {np.polyfit(n_fluid, t, 1)[0]:.2f}; "
               f"vs the PPE rows: {np.polyfit(n_rows, t, 1)[0]:.2f} (the tank's wall and ghost layers are a "
-              "smaller share of a larger set)")
+              "smaller share of a larger set: a time proportional to the fluid particles would give "
+              f"{np.polyfit(n_total, n_fluid, 1)[0]:.2f} against all particles)")
     builds = list_builds(last)
     print(f"\none build of the step's neighbour lists ({last.particles.n} particles, radius "
           f"{last.params.re_lap} + skin {last.params.skin} l0), cells 1 / reach of it wide: "
