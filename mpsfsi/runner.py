@@ -668,7 +668,9 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     the load is not smooth in the displacement (a suction clamped to zero as the free
     end moves off, at the first steps from rest) the quasi-Newton fit cycles and the
     relaxation does not. With ``Coupling.freeze`` the fluid's PPE decisions of the first
-    iteration (``MPSSolver.switches``) hold for the later ones.
+    iteration (``MPSSolver.switches``) hold for the later ones. The PPE solve of each
+    iteration after the first starts from the pressure of the one before (which differs
+    from it by the guess's change only), not from that of t_n.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
@@ -689,12 +691,16 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     if qn is not None:
         qn.start()
 
+    pressure = None     # the last try's PPE solution: where the next try's solve starts
+
     def iterate(guess):
+        nonlocal pressure
         x1 = np.empty_like(x0)
         for i, (name, itf) in enumerate(model.interfaces.items()):
             x1[model.moving_slices[name]] = itf.positions(guess[sizes[i]:sizes[i + 1]])
         f.set_moving(x0[:, :dim], (x1 - x0)[:, :dim] / dt)
-        f.step(dt)
+        f.step(dt, guess=pressure)
+        pressure = f.ppe_pressure
         pressures = css.wall_pressures()
         for name, itf in model.interfaces.items():
             loads[name] = itf.nodal_forces(pressures[name])

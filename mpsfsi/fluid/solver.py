@@ -344,13 +344,17 @@ class MPSSolver:
         self._list.build(x, short=~self._member, around=self._kind == FLUID)
 
     @_one_blas_thread
-    def step(self, dt: float | None = None) -> dict:
+    def step(self, dt: float | None = None, guess: np.ndarray | None = None) -> dict:
         """Advance by one time step.
 
         Parameters
         ----------
         dt : float, s, optional
             Default :meth:`stable_dt`.
+        guess : ndarray, shape (n,), Pa, optional
+            Where the PPE solve starts (original order; the free-surface rows take their
+            fixed values); default the current pressures. A strongly coupled step that is
+            taken again from the same state passes the :attr:`ppe_pressure` of its last try.
 
         Returns
         -------
@@ -372,6 +376,13 @@ class MPSSolver:
         dt = self.stable_dt() if dt is None else dt
         if not (isinstance(dt, (int, float)) and 0 < dt < math.inf):
             _fail("dt", dt, "must be a finite number > 0 (s)")
+        if guess is not None:
+            guess = np.asarray(guess, dtype=np.float64)
+            if guess.shape != self._p.shape:
+                _fail("guess.shape", guess.shape, f"must be ({len(self._p)},), a pressure (Pa) per particle")
+            if not np.all(np.isfinite(guess)):
+                bad = int(np.flatnonzero(~np.isfinite(guess))[0])
+                _fail(f"guess[{bad}]", float(guess[bad]), "must be a finite pressure (Pa)")
         rho, g, dim = P.rho, self.gravity, P.dim
         re_grad, re_lap = P.re_grad * P.l0, P.re_lap * P.l0
         coef_grad = dim / self.grad.n0
@@ -487,7 +498,8 @@ class MPSSolver:
             b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
-        guess = np.where(surf, p_fixed[m], self._p[m])
+        start = self._p if guess is None else guess[self._order]
+        guess = np.where(surf, p_fixed[m], start[m])
         passes = 1
         if P.cavitation and self.frozen is None:
             touched = self._walls_near(fluid)

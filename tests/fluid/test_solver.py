@@ -68,6 +68,10 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2), domain=((0, 0), (1, 1)))
     with pytest.raises(ValueError, match="dt = -0.001"):
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(-1e-3)
+    with pytest.raises(ValueError, match=r"guess.shape = \(3,\): must be \(%d,\)" % parts.n):
+        MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(1e-3, guess=np.zeros(3))
+    with pytest.raises(ValueError, match="guess\\[5\\] = nan"):
+        MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(1e-3, guess=np.where(np.arange(parts.n) == 5, np.nan, 0.0))
 
 
 @pytest.mark.parametrize("wall_collision_distance, h", [(0.8, 0.3), (0.5, 0.3), (0.8, 0.45)])
@@ -384,6 +388,27 @@ def test_a_copied_solver_steps_as_the_original():
         twin.step()
     np.testing.assert_array_equal(twin.particles.x, solver.particles.x)
     np.testing.assert_array_equal(twin.particles.p, solver.particles.p)
+
+
+def test_a_step_taken_again_from_its_own_pressure_starts_converged():
+    """A step taken again from the same state (a strongly coupled step's next try) with the
+    first try's PPE solution as the guess: its solve starts within the tolerance (at most
+    one iteration) and ends at the first try's pressure, to the tolerance."""
+    import copy
+
+    l0 = 0.02
+    parts = tank_with_water(2, l0, 0.4, 0.2, 0.4)
+    parts.v[parts.kind == FLUID] = [0.3, 0.0]          # sloshing: the pressure is not the last step's
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    for _ in range(5):
+        solver.step()
+    twin = copy.deepcopy(solver)
+    dt = solver.stable_dt()
+    first = solver.step(dt)
+    again = twin.step(dt, guess=solver.ppe_pressure)
+    assert first["ppe_iterations"] >= 5 and again["ppe_iterations"] <= 1
+    scale = np.abs(solver.particles.p).max()
+    np.testing.assert_allclose(twin.particles.p, solver.particles.p, rtol=0, atol=1e-6 * scale)
 
 
 def test_moving_boundary_particles():
