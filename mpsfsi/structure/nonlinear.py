@@ -11,7 +11,11 @@ Large rotations are exact; strains must stay small (the material law is linear
 in E). Loads are dead loads (fixed direction and magnitude). Element integrals
 are evaluated with NumPy contractions over the scalar shape-function gradients
 (the three displacement components share one scalar basis), which is ~100x faster
-than a vector-valued scikit-fem form on 27-node hexahedra.
+than a vector-valued scikit-fem form on 27-node hexahedra. The internal force, which
+a modified Newton solve evaluates at every update, contracts over the nodes by batched
+matrix products and does the 3 x 3 algebra per quadrature point in Numba
+(``svk_kernels``): 60 us against 220 us with NumPy contractions throughout on the
+2D gate's 16 HexS2 elements of 27 points (a scratch timing, median of 5 x 200 calls).
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ import scipy.sparse as sp
 import skfem
 
 from mpsfsi.errors import DivergenceError
+from mpsfsi.structure import svk_kernels
 
 
 class SaintVenantKirchhoff:
@@ -50,15 +55,24 @@ class SaintVenantKirchhoff:
         self.N = basis.N
         self.lam, self.mu = lam, mu
         self._csr = None
+        n_loc, n_el, n_q = self.G.shape[0], self.G.shape[2], self.G.shape[3]
+        # per element, the gradients as one matrix (n_loc, 3 n_q) and the DOFs by (component,
+        # node) and (node, component): the contractions over the nodes are batched matmuls
+        self._Gm = np.ascontiguousarray(self.G.transpose(2, 0, 1, 3).reshape(n_el, n_loc, 3 * n_q))
+        self._dofs_cn = np.ascontiguousarray(self.vdofs.transpose(2, 1, 0))
+        self._dofs_nc = np.ascontiguousarray(self.vdofs.transpose(2, 0, 1))
+
+    def _strain(self, u):
+        """F, E and S at the quadrature points, shape (n_el, 3, 3, n_q) each."""
+        n_el, n_q = self.dx.shape
+        H = (u[self._dofs_cn] @ self._Gm).reshape(n_el, 3, 3, n_q)  # H[e, c, k, q] = du_c / dX_k
+        F, E, S = np.empty_like(H), np.empty_like(H), np.empty_like(H)
+        svk_kernels.stresses(H, self.lam, self.mu, F, E, S)
+        return F, E, S
 
     def _stress(self, u):
-        H = np.einsum("ace,akeq->ckeq", u[self.vdofs], self.G)  # grad u
-        F = H + np.eye(3)[:, :, None, None]
-        # E = (F^T F - I) / 2 = (H + H^T + H^T H) / 2, without the cancellation of F^T F - I
-        E = 0.5 * (H + H.transpose(1, 0, 2, 3) + np.einsum("ckeq,cleq->kleq", H, H))
-        trE = E[0, 0] + E[1, 1] + E[2, 2]
-        S = 2.0 * self.mu * E + self.lam * trE * np.eye(3)[:, :, None, None]
-        return F, E, S
+        """F, E and S in the layout (3, 3, n_el, n_q) of the tangent and the outputs."""
+        return tuple(a.transpose(1, 2, 0, 3) for a in self._strain(u))
 
     def internal_force(self, u: np.ndarray) -> np.ndarray:
         """f_int(u), N.
@@ -73,10 +87,12 @@ class SaintVenantKirchhoff:
         ndarray, shape (n_dofs,)
             The internal force f_int(u), N.
         """
-        F, _, S = self._stress(u)
-        P = np.einsum("cieq,ikeq->ckeq", F, S)  # first Piola-Kirchhoff stress
-        fe = np.einsum("akeq,ckeq,eq->ace", self.G, P, self.dx)
-        return np.bincount(self.vdofs.ravel(), weights=fe.ravel(), minlength=self.N)
+        F, _, S = self._strain(u)
+        n_el, n_q = self.dx.shape
+        P = np.empty_like(F)
+        svk_kernels.first_piola(F, S, self.dx, P)
+        fe = self._Gm @ P.reshape(n_el, 3, 3 * n_q).transpose(0, 2, 1)  # fe[e, a, c]
+        return np.bincount(self._dofs_nc.ravel(), weights=fe.ravel(), minlength=self.N)
 
     def tangent(self, u: np.ndarray) -> sp.csr_matrix:
         """Consistent tangent K_T(u), N/m.
