@@ -24,7 +24,6 @@ import scipy.sparse as sp
 import skfem
 
 from mpsfsi.errors import DivergenceError
-from mpsfsi.structure import svk_kernels
 
 
 class SaintVenantKirchhoff:
@@ -64,6 +63,7 @@ class SaintVenantKirchhoff:
 
     def _strain(self, u):
         """F, E and S at the quadrature points, shape (n_el, 3, 3, n_q) each."""
+        from mpsfsi.structure import svk_kernels  # here: a linear structure-only scene never loads Numba
         n_el, n_q = self.dx.shape
         H = (u[self._dofs_cn] @ self._Gm).reshape(n_el, 3, 3, n_q)  # H[e, c, k, q] = du_c / dX_k
         F, E, S = np.empty_like(H), np.empty_like(H), np.empty_like(H)
@@ -87,6 +87,7 @@ class SaintVenantKirchhoff:
         ndarray, shape (n_dofs,)
             The internal force f_int(u), N.
         """
+        from mpsfsi.structure import svk_kernels  # see _strain
         F, _, S = self._strain(u)
         n_el, n_q = self.dx.shape
         P = np.empty_like(F)
