@@ -86,8 +86,8 @@ def density_pass(solver):
 def list_builds(solver, reaches=(1, 2, 3)):
     """Median time of one build of the solver's neighbour lists (its radius and skin, its
     particles in their order, full lists for all) with cells 1 / reach of the list radius
-    wide, for each reach; and of the solver's own build (short lists for the ghosts) on
-    all threads and on one."""
+    wide, for each reach; and of the solver's own build (short lists for the ghosts, none
+    far from the water) on all threads and on one."""
     nl, x = solver._list, solver._x
     hi = nl.lo + nl.h * nl.dims[:x.shape[1]]
     times = {}

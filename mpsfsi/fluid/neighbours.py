@@ -97,14 +97,20 @@ class NeighbourList:
         around : ndarray, shape (n,), bool, optional
             List only the particles near these: those in the cells within ``reach`` cells
             of a cell holding one of them along every axis, which hold every particle
-            within the list radius of them (the others get empty lists); default all.
+            within the list radius of them, and of the ``short`` ones also those within
+            the short lists' cells of a listed particle with a full list (a ghost beside a
+            listed wall); the others get empty lists. Default all.
 
         Raises
         ------
         ValueError
-            When a position is NaN or infinite.
+            When a position is NaN or infinite, or a mask is not of shape (n,).
         """
         n = len(x)
+        for name, mask in (("short", short), ("around", around)):
+            if mask is not None and np.shape(mask) != (n,):
+                raise ValueError(f"NeighbourList.build: {name} has shape {np.shape(mask)}, not ({n},)")
+        short = np.zeros(n, np.bool_) if short is None else np.asarray(short, dtype=np.bool_)
         cell_of = np.empty(n, np.int64)
         cell_start = np.empty(int(self.dims.prod()) + 1, np.int64)
         self.cell_order = np.empty(n, np.int64)
@@ -113,25 +119,28 @@ class NeighbourList:
             raise ValueError(f"particle {bad[0]} has a non-finite position {x[bad[0]].tolist()}")
         if len(self.cnt) != n:
             self.cnt = np.empty(n, np.int32)
-        self.listed = np.ones(n, np.bool_) if around is None else self._cells_near(cell_of, around)
+        if around is None:
+            self.listed = np.ones(n, np.bool_)
+        else:
+            self.listed = self._cells_near(cell_of, around, self.reach)
+            self.listed |= short & self._cells_near(cell_of, self.listed & ~short, self._short_reach)
         while True:
             if len(self.nbr) != n:
                 self.nbr = np.empty((n, max(self.nbr.shape[1], 8)), np.int32)
             overflow = nk.build_neighbours(x, self.dims, self.reach, self._short_reach, cell_of, cell_start,
                                            self.cell_order, self.radius + self.skin, self.short_radius + self.skin,
-                                           np.zeros(n, np.bool_) if short is None else short, self.listed,
-                                           self.nbr, self.cnt)
+                                           short, self.listed, self.nbr, self.cnt)
             if not overflow:
                 break
             self.nbr = np.empty((n, int(self.cnt.max() * 1.2) + 4), np.int32)
         self._x_ref = x.copy()
         self.builds += 1
 
-    def _cells_near(self, cell_of: np.ndarray, around: np.ndarray) -> np.ndarray:
+    def _cells_near(self, cell_of: np.ndarray, around: np.ndarray, reach: int) -> np.ndarray:
         """Mask of the particles (cells ``cell_of``) in the cells within ``reach`` cells of a
         cell that holds a particle of ``around`` (mask), along every axis."""
         out = np.empty(len(cell_of), np.bool_)
-        nk.cells_near(cell_of, np.asarray(around, dtype=np.bool_), self.dims, self.reach, out)
+        nk.cells_near(cell_of, np.asarray(around, dtype=np.bool_), self.dims, reach, out)
         return out
 
     def is_valid(self, x: np.ndarray) -> bool:

@@ -192,12 +192,15 @@ class MPSSolver:
 
     @property
     def free_surface(self) -> np.ndarray:
-        """Free-surface flags of the last step (Eqs 10-11), shape (n,), original order."""
+        """Free-surface flags of the last step (Eqs 10-11), shape (n,), original order; False
+        for the particles without neighbour lists (beyond the lists' reach of the fluid,
+        :meth:`build_lists`)."""
         return self._original(self._surface)
 
     @property
     def number_density(self) -> np.ndarray:
-        """Particle number density n* of the last step (Eq 9), shape (n,), original order."""
+        """Particle number density n* of the last step (Eq 9), shape (n,), original order; 0 for
+        the particles without neighbour lists (:meth:`build_lists`)."""
         return self._original(self._density)
 
     @property
@@ -333,8 +336,10 @@ class MPSSolver:
         """Build the neighbour lists: the full radius for the PPE members; the gradient's
         (plus the collisions' margin) for the others (ghosts), which only the restricted
         lists of the gradient's radius read; none for the particles farther than the
-        lists' radius from all fluid (by cells: a tank's dry walls and their ghosts),
-        which stay dry (p = 0, number density 0, not free surface) until the next build.
+        lists' radius from all fluid (by cells: a tank's dry walls) and for the ghosts
+        farther than their lists' radius from all those listed, which stay dry (p = 0,
+        number density 0, not free surface) until the next build. No pair that an
+        operator weighs is lost: the results are those of lists for all particles.
 
         Parameters
         ----------
@@ -462,6 +467,9 @@ class MPSSolver:
             ppe_surface = self._surface | dry
         else:
             dry, ppe_surface = (a[self._order] for a in self.frozen)
+            # a wall that a rebuild of the lists in this try left without a list is dry now
+            unlisted = self._member & (self._kind != FLUID) & ~self._list.listed
+            dry, ppe_surface = dry | unlisted, ppe_surface | unlisted
         row_of = self._row_of.copy()
         row_of[dry] = -1
         # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
@@ -499,17 +507,17 @@ class MPSSolver:
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
         start = self._p if guess is None else guess[self._order]
-        guess = np.where(surf, p_fixed[m], start[m])
+        x0 = np.where(surf, p_fixed[m], start[m])
         passes = 1
         if P.cavitation and self.frozen is None:
             touched = self._walls_near(fluid)
             result, tension, passes = self._ppe.solve_nonnegative(
-                A, b, ~surf, coef_lap * self.lap.n0, guess, self._order[m],
+                A, b, ~surf, coef_lap * self.lap.n0, x0, self._order[m],
                 lambda zero: touched & ~self._walls_near(fluid & self._member_mask(~(zero | surf))))
             ppe_surface[m[tension]] = True
             surf = ppe_surface[m]
         else:
-            result = self._ppe.solve(A, b, x0=guess, ids=self._order[m])
+            result = self._ppe.solve(A, b, x0=x0, ids=self._order[m])
         if not result.converged:
             raise ppe.PPEConvergenceError(
                 f"step {self.n_steps + 1} (t = {self.time:.6g} s, dt = {dt:.3g} s): the PPE solve with "

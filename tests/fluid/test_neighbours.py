@@ -78,22 +78,38 @@ def test_short_lists_hold_the_pairs_within_their_radius(seed, dim, n, radius, fr
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dim=st.sampled_from([2, 3]), n=st.integers(1, 150),
        radius=st.floats(0.05, 0.3), fraction=st.floats(0.0, 0.5), skin=st.floats(0.0, 0.1),
-       reach=st.integers(1, 3))
-def test_lists_around_some_particles_hold_every_pair_near_them(seed, dim, n, radius, fraction, skin, reach):
+       reach=st.integers(1, 3), short_fraction=st.floats(0.0, 1.0))
+def test_lists_around_some_particles_hold_every_pair_near_them(seed, dim, n, radius, fraction, skin, reach,
+                                                               short_fraction):
     """Built ``around`` some particles, every particle within radius + skin of one of them
-    has its full list; the others (in cells out of reach) have empty ones."""
+    has its full list, and every ``short`` one within short_radius + skin of a listed
+    particle with a full list its short list; the others (in cells out of reach) have
+    empty ones."""
     rng = np.random.default_rng(seed)
-    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin, reach=reach)
+    short_radius = 0.5 * radius
+    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin, reach=reach, short_radius=short_radius)
     x = np.concatenate([rng.uniform(0, 1, (n, dim)), on_faces(nl, dim, rng, 10)])
     around = rng.random(len(x)) < fraction
-    nl.build(x, around=around)
-    full = brute_force(x, radius + skin)
-    near = around | np.array([any(around[j] for j in full[i]) for i in range(len(x))], dtype=bool)
-    assert np.all(nl.listed[near])
-    assert listed(nl) == [full[i] if nl.listed[i] else set() for i in range(len(x))]
+    short = ~around & (rng.random(len(x)) < short_fraction)
+    nl.build(x, short=short, around=around)
+    full, near = brute_force(x, radius + skin), brute_force(x, short_radius + skin)
+    close = around | np.array([any(around[j] for j in full[i]) for i in range(len(x))], dtype=bool)
+    beside = short & np.array([any(nl.listed[j] and not short[j] for j in near[i]) for i in range(len(x))], dtype=bool)
+    assert np.all(nl.listed[close | beside])
+    assert listed(nl) == [(near[i] if short[i] else full[i]) if nl.listed[i] else set() for i in range(len(x))]
     cells = np.minimum(np.floor(x / nl.h).astype(int), nl.dims[:dim] - 1)     # the grid's last cells hold x = 1
-    far = np.array([not np.any(np.all(np.abs(cells[around] - c) <= reach, axis=1)) for c in cells], dtype=bool)
-    np.testing.assert_array_equal(nl.listed, ~far)
+
+    def within(sources, cells_reach):
+        return np.array([np.any(np.all(np.abs(cells[sources] - c) <= cells_reach, axis=1)) for c in cells], dtype=bool)
+
+    first = within(around, reach)
+    np.testing.assert_array_equal(nl.listed, first | (short & within(first & ~short, nl._short_reach)))
+
+
+def test_masks_of_another_length_are_refused():
+    nl = NeighbourList(np.zeros(2), np.ones(2), 0.2)
+    with pytest.raises(ValueError, match=r"around has shape \(3,\), not \(5,\)"):
+        nl.build(np.full((5, 2), 0.5), around=np.ones(3, bool))
 
 
 def test_a_short_radius_beyond_the_radius_is_refused():

@@ -617,29 +617,46 @@ def test_the_lists_shared_with_the_collisions_change_nothing(monkeypatch):
     assert sum(k > 0 for k in kicks[:20]) >= 5         # collisions in at least 5 of the 20 steps
 
 
+def steps_with_lists(parts, around, steps, monkeypatch, dt=None, **params):
+    """A solver stepped ``steps`` times, its lists built near the water (the default) or for all."""
+    solver = MPSSolver(parts, MPSParams(dim=parts.dim, **params))
+    if not around:
+        monkeypatch.setattr(solver, "build_lists", lambda x: solver._list.build(x, short=~solver._member))
+    for _ in range(steps):
+        solver.step(dt)
+    return solver
+
+
 def test_lists_only_near_the_water_change_nothing(monkeypatch):
     """The lists are built only for the particles within their radius of the fluid (by
-    cells): a dam break's run is bitwise the one with lists for every particle, and the
-    far walls are dry, with number density 0 and no free-surface flag."""
+    cells) and for the ghosts beside those: a dam break's run is bitwise the one with
+    lists for all particles, and the far walls are dry, with number density 0 and no
+    free-surface flag."""
     l0 = 0.02
     tank = ((0.0, 0.0), (1.2, 0.6))
     parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (0.2, 0.4), l0, tank=tank))
-
-    def run(around):
-        solver = MPSSolver(parts, MPSParams(l0=l0, dim=2, re_lap=3.1, gradient="pmin"))
-        if not around:
-            monkeypatch.setattr(solver, "build_lists", lambda x: solver._list.build(x, short=~solver._member))
-        for _ in range(40):
-            solver.step()
-        return solver
-
-    near, every = run(True), run(False)
+    near, every = (steps_with_lists(parts, around, 40, monkeypatch, l0=l0, re_lap=3.1, gradient="pmin")
+                   for around in (True, False))
     for name in ("x", "v", "p"):
         assert np.array_equal(getattr(near.particles, name), getattr(every.particles, name)), name
     fluid = near.particles.kind == FLUID
     np.testing.assert_array_equal(near.free_surface[fluid], every.free_surface[fluid])
     unlisted = near._original(~near._list.listed)
-    assert unlisted.sum() > 0.3 * len(fluid)           # most of the tank's walls and ghosts
+    assert unlisted.sum() > 0.3 * parts.n                 # most of the tank's walls and ghosts
     assert not np.any(fluid[unlisted])
     assert np.all(near.number_density[unlisted] == 0) and not np.any(near.free_surface[unlisted])
     assert np.all(near.particles.p[unlisted] == 0)
+
+
+def test_a_ghost_beside_a_wet_wall_keeps_its_pressure(monkeypatch):
+    """A ghost farther than the list radius from the water but within the gradient's radius
+    of a wall row that has water within the Laplacian's has its interpolated pressure, as
+    with lists for all particles: two particles of water on a floor, at several places
+    along it (a ghost of the corner two layers down is such a ghost at some of them)."""
+    l0 = 0.02
+    walls = box_tank((0.0, 0.0), (1.2, 0.6), l0)
+    for shift in np.arange(0.0, 1.0, 0.1):
+        x = np.array([[14.65 + shift, 0.5], [15.65 + shift, 0.5]]) * l0
+        parts = Particles.concatenate(walls, Particles(x, np.full(2, FLUID)))
+        near, every = (steps_with_lists(parts, around, 1, monkeypatch, dt=1e-4, l0=l0) for around in (True, False))
+        np.testing.assert_array_equal(near.particles.p, every.particles.p)
