@@ -233,3 +233,35 @@ def test_cli_resume_without_checkpoint_names_the_folder(tmp_path, capsys, make):
     assert main(["run", "--resume", str(folder), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert str(folder) in err and "no checkpoint" in err
+
+
+@pytest.mark.parametrize("rebuilt", [False, True])
+def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(rebuilt):
+    """A coupling iteration's pattern: save the fluid, step, restore, step again. Where the
+    first try rebuilt (and re-sorted) the lists, the restore rebuilds them; where it did
+    not, the restore keeps the lists it holds. Either way the second try is bitwise the
+    first, and so is the step after it."""
+    from mpsfsi.fluid import MPSParams, box_tank, fluid_block
+    from mpsfsi.fluid.particles import FLUID, Particles
+
+    l0 = 0.02
+    tank = ((0.0, 0.0), (0.8, 0.5))
+    parts = Particles.concatenate(box_tank(*tank, l0), fluid_block((0, 0), (0.2, 0.4), l0, tank=tank))
+    f = MPSSolver(parts, MPSParams(l0=l0, dim=2, resort_interval=1))
+    for _ in range(3):
+        f.step(1e-3)
+    if rebuilt:
+        f._v[f._kind == FLUID] += 0.2 * l0 / 1e-3       # one step moves the water past skin / 2
+    saved, builds = checkpoint.fluid_state(f), f._list.builds
+    f.step(1e-3)
+    assert (f._list.builds > builds) == rebuilt
+    first = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
+    checkpoint.restore_fluid(f, saved, totals=False)
+    assert f._list.builds == builds
+    f.step(1e-3)
+    again = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
+    for a, b in ((first[0], again[0]), (first[3], again[3])):
+        for name in ("x", "v", "p", "kind"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(first[1], again[1])
+    assert first[2] == again[2]

@@ -245,8 +245,9 @@ def restore_fluid(f, state: dict, totals: bool = True):
     """Overwrite the dynamic state of ``f`` with ``state`` from :func:`fluid_state`.
 
     The neighbour lists are rebuilt from the positions they were built at (the
-    build is deterministic: a stable sort by cell), and the AMG hierarchy from its
-    matrix. Returns that matrix (or None).
+    build is deterministic: a stable sort by cell), unless ``f`` still holds them (no
+    build since the state was taken, as in most coupling iterations), and the AMG
+    hierarchy from its matrix. Returns that matrix (or None).
 
     Parameters
     ----------
@@ -267,12 +268,17 @@ def restore_fluid(f, state: dict, totals: bool = True):
     """
     from mpsfsi.fluid import ppe
 
+    # lists built since the state was taken (and only then re-sorted arrays) are rebuilt; a
+    # coupling iteration whose step kept the lists of t_n keeps them, and the kinds' order
+    held = (state["list_positions"] is not None and f._list.builds == state["list_builds"]
+            and f._list._x_ref is not None and np.array_equal(f._list._x_ref, state["list_positions"]))
     for name, a in state["arrays"].items():
         setattr(f, name, a.copy())
-    f._index_kinds()
     f.time, f.n_steps, f._steps_since_sort = state["time"], state["n_steps"], state["steps_since_sort"]
-    if state["list_positions"] is not None:
-        f.build_lists(state["list_positions"])
+    if not held:
+        f._index_kinds()
+        if state["list_positions"] is not None:
+            f.build_lists(state["list_positions"])
     f._list.builds = state["list_builds"]
     if totals:
         for phase, seconds in state["phase_seconds"].items():
