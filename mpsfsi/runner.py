@@ -668,9 +668,10 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     the load is not smooth in the displacement (a suction clamped to zero as the free
     end moves off, at the first steps from rest) the quasi-Newton fit cycles and the
     relaxation does not. With ``Coupling.freeze`` the fluid's PPE decisions of the first
-    iteration (``MPSSolver.switches``) hold for the later ones. The PPE solve of each
-    iteration after the first starts from the pressure of the one before (which differs
-    from it by the guess's change only), not from that of t_n.
+    iteration (``MPSSolver.switches``) hold for the later ones. The PPE and structure
+    solves of each iteration after the first start from the pressure and displacement of
+    the one before (which differ from theirs by the guess's change only), not from t_n's
+    and the Newmark predictor.
     """
     from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
@@ -691,7 +692,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     if qn is not None:
         qn.start()
 
-    pressure = None     # the last try's PPE solution: where the next try's solve starts
+    # the last try's PPE solution and displacements: where the next try's solves start
+    pressure, displacement = None, {}
 
     def iterate(guess):
         nonlocal pressure
@@ -704,7 +706,8 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
         pressures = css.wall_pressures()
         for name, itf in model.interfaces.items():
             loads[name] = itf.nodal_forces(pressures[name])
-            bodies[name].step(bodies[name].f_ext + loads[name])
+            bodies[name].step(bodies[name].f_ext + loads[name], guess=displacement.get(name))
+            displacement[name] = bodies[name].u.copy()
         return np.concatenate([bodies[n].u for n in names])
 
     previous, halvings = None, 0  # the last guess that gave an output

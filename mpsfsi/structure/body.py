@@ -193,18 +193,24 @@ class ElasticStructure:
         self.a[fr] = self.integrator.initial_acceleration(self.u[fr], self.v[fr], f[fr])
         self._f_prev = f.copy()
 
-    def step(self, f: np.ndarray | None = None) -> None:
+    def step(self, f: np.ndarray | None = None, guess: np.ndarray | None = None) -> None:
         """Advance one Newmark step under the load ``f`` at t + dt (default: constant load), N.
 
         Parameters
         ----------
         f : ndarray, shape (n_dofs,), optional
             Load at t + dt, N; ``f_ext`` when omitted.
+        guess : ndarray, shape (n_dofs,), m, optional
+            Where the solve of the displacement at t + dt starts (Newton, or an iterative
+            linear solver); default the explicit predictor. A strongly coupled step taken
+            again from t_n passes the displacement of its last try.
 
         Raises
         ------
         RuntimeError
             If :meth:`start` has not been called.
+        ValueError
+            If ``guess`` is not n_dofs finite numbers.
         DivergenceError
             If the displacement becomes non-finite.
         """
@@ -212,13 +218,19 @@ class ElasticStructure:
             raise RuntimeError("call start(dt) before step()")
         f = self.f_ext if f is None else f
         fr = self.free
+        if guess is not None:
+            guess = np.asarray(guess, dtype=np.float64)
+            if guess.shape != self.u.shape or not np.all(np.isfinite(guess)):
+                raise ValueError(f"{self.body.name}: guess has shape {guess.shape} or a non-finite entry; "
+                                 f"need {len(self.u)} finite displacements (m)")
+            guess = guess[fr]
         u0, v0 = self.u[fr].copy(), self.v[fr].copy()
         t0 = time.perf_counter()
         if self.body.kinematics == "linear":
-            u, v, a = self.integrator.step(u0, v0, self.a[fr], f[fr])
+            u, v, a = self.integrator.step(u0, v0, self.a[fr], f[fr], guess)
             self.iterations.append(self.integrator.solver.iterations)
         else:
-            u, v, a = self._newton_newmark(u0, v0, self.a[fr], f[fr])
+            u, v, a = self._newton_newmark(u0, v0, self.a[fr], f[fr], guess)
         self.timings["solve"] += time.perf_counter() - t0
         if not np.all(np.isfinite(u)):
             raise DivergenceError(f"{self.body.name}: displacement became non-finite at step "
@@ -233,9 +245,9 @@ class ElasticStructure:
         self.time += self.dt
         self.n_steps += 1
 
-    def _newton_newmark(self, u0, v0, a0_, f):
+    def _newton_newmark(self, u0, v0, a0_, f, guess=None):
         """One Newmark step (Eqs 14-19) of M a + C v + f_int(u) = f by modified Newton
-        on u_{n+1}.
+        on u_{n+1}, from ``guess`` (default the explicit predictor).
 
         The Jacobian K_T(u) + a0 M + a1 C is factorised at some u and kept over
         iterations, steps and coupling iterations while each update still cuts the
@@ -257,7 +269,7 @@ class ElasticStructure:
             J = self._tangent(u) + a0 * nm.M
             return J + a1 * nm.C if nm.C is not None else J
 
-        guess = u0 + nm.coef.dt * v0 + 0.5 * nm.coef.dt**2 * a0_
+        guess = nm.predictor(u0, v0, a0_) if guess is None else guess
         # force scales of the step: load, inertia, and the force stopping v_n within dt
         scale = max(np.linalg.norm(f), np.linalg.norm(nm.M @ a0_), np.linalg.norm(nm.M @ (a2 * v0)), 1e-30)
         def factor(u):

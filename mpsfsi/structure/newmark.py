@@ -95,7 +95,11 @@ class Newmark:
             return np.zeros_like(u)
         return spla.splu(sp.csc_matrix(self.M), permc_spec="MMD_AT_PLUS_A").solve(rhs)
 
-    def step(self, u, v, a, f_next):
+    def predictor(self, u, v, a):
+        """The explicit predictor u + dt v + dt^2 a / 2 of u at t + dt, m."""
+        return u + self.coef.dt * v + 0.5 * self.coef.dt**2 * a
+
+    def step(self, u, v, a, f_next, guess=None):
         """One step (Eqs 16-19): returns (u, v, a) at t + dt for the load ``f_next``.
 
         Parameters
@@ -104,6 +108,9 @@ class Newmark:
             Displacement (m), velocity (m/s) and acceleration (m/s2) at t.
         f_next : ndarray, shape (n,)
             Load at t + dt, N.
+        guess : ndarray, shape (n,), m, optional
+            Where an iterative solve of u at t + dt starts; default the explicit predictor
+            u + dt v + dt^2 a / 2.
 
         Returns
         -------
@@ -118,7 +125,7 @@ class Newmark:
         rhs = f_next + self.M @ (a0 * u + a2 * v + a3 * a)
         if self.C is not None:
             rhs += self.C @ (a1 * u + a4 * v + a5 * a)
-        guess = u + self.coef.dt * v + 0.5 * self.coef.dt**2 * a  # explicit predictor for CG
+        guess = self.predictor(u, v, a) if guess is None else guess
         u_new = self.solver.solve(rhs, x0=guess)
         a_new = a0 * (u_new - u) - a2 * v - a3 * a
         v_new = v + a6 * a + a7 * a_new

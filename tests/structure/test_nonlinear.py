@@ -159,3 +159,24 @@ def test_the_gate_alone_converges_in_the_time_step():
         runs.append(result.probes["C_ux"])
     assert runs[0][-1] > 0.02
     np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-4 * runs[0][-1])
+
+
+def test_a_step_taken_again_from_its_own_result_needs_one_update():
+    """A Newton-Newmark step taken again from t_n (a strongly coupled step's next try) with
+    the first try's displacement as the guess: one Newton update (the least it does) and
+    the same displacement to Newton's tolerance; a guess of another length is refused."""
+    s = structure(initial_velocity=lambda x: np.stack([0 * x[0], 0.5 * x[0] ** 2, 0 * x[0]]))
+    s.start(2e-3)
+    for _ in range(3):
+        s.step()
+    fields = ("u", "v", "a", "_f_prev", "time", "n_steps", "work", "dissipated")
+    saved = {k: np.copy(getattr(s, k)) for k in fields}
+    s.step()
+    first, cold = s.u.copy(), s.iterations[-1]
+    for k in fields:
+        setattr(s, k, np.copy(saved[k]) if np.ndim(saved[k]) else saved[k].item())
+    s.step(guess=first)
+    assert cold >= 2 and s.iterations[-1] == 1
+    assert np.abs(s.u - first).max() < 1e-8 * np.abs(first).max()
+    with pytest.raises(ValueError, match="beam: guess has shape \\(3,\\)"):
+        s.step(guess=np.zeros(3))
