@@ -96,7 +96,18 @@ class Newmark:
         return spla.splu(sp.csc_matrix(self.M), permc_spec="MMD_AT_PLUS_A").solve(rhs)
 
     def predictor(self, u, v, a):
-        """The explicit predictor u + dt v + dt^2 a / 2 of u at t + dt, m."""
+        """The explicit predictor of the displacement at t + dt.
+
+        Parameters
+        ----------
+        u, v, a : ndarray, shape (n,)
+            Displacement (m), velocity (m/s) and acceleration (m/s2) at t.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            u + dt v + dt^2 a / 2, m.
+        """
         return u + self.coef.dt * v + 0.5 * self.coef.dt**2 * a
 
     def step(self, u, v, a, f_next, guess=None):
