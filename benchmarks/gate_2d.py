@@ -8,18 +8,62 @@ solves. Two switches undo this library's choices for an A/B comparison:
 
 - ``--full-newton``: refactorise the gate's tangent at every Newton iteration instead
   of keeping it over iterations and steps (modified Newton, ``contraction = 0.1``);
-- ``--threaded-blas``: let OpenBLAS run its own threads beside Numba's during the run.
+- ``--threaded-blas``: let OpenBLAS run its own threads beside Numba's during the run;
+- ``--cold-start``: start each coupling iteration's PPE and structure solves from t_n's
+  pressure and the Newmark predictor instead of the iteration before's results.
+
+``--seeds K`` runs K round-off variants once each instead (seed 0 as built, seed k > 0
+with the water moved by 1e-9 l0, normal, seed k): the coupling iterations depend on the
+stalled steps, which round-off moves. Each run's line gives the wall time, coupling
+iterations per step, stalled steps and the longest step, the gate's solve time and
+Newton updates per try, and the PPE's AMG-CG iterations per try.
 
     python benchmarks/gate_2d.py [--t-end 0.03] [--repeat 3] [--full-newton] [--threaded-blas]
+                                 [--cold-start] [--seeds K]
 """
 import argparse
 import contextlib
 import statistics
 import time
 
+import numpy as np
+
 from cases.dambreak_gate import build_scene
 from mpsfsi import runner, simulate
+from mpsfsi.fluid.particles import FLUID
+from mpsfsi.fluid.solver import MPSSolver
 from mpsfsi.structure import nonlinear
+from mpsfsi.structure.body import ElasticStructure
+
+
+def cold_starts():
+    """Drop the guesses that the strong coupling passes to the fluid's and the gate's steps."""
+    fluid_step, structure_step = MPSSolver.step, ElasticStructure.step
+    MPSSolver.step = lambda self, dt=None, guess=None: fluid_step(self, dt)
+    ElasticStructure.step = lambda self, f=None, guess=None: structure_step(self, f)
+
+
+def moved_water(seed: int):
+    """Build the fluid with its water moved off the lattice by 1e-9 l0 (normal, ``seed``)."""
+    init = MPSSolver.__init__
+
+    def perturbed(self, particles, params, *args, **kwargs):
+        water = particles.kind == FLUID
+        particles.x[water] += 1e-9 * params.l0 * np.random.default_rng(seed).standard_normal(particles.x[water].shape)
+        init(self, particles, params, *args, **kwargs)
+
+    MPSSolver.__init__ = perturbed
+    return init
+
+
+def variant_line(seed, wall, result):
+    gate, coupling, fluid = result.timings["gate"], result.timings["coupling"], result.timings["fluid"]
+    tries = coupling["iterations_mean"] * result.steps
+    newton = np.mean(next(iter(result.model.structures.values())).iterations)
+    return (f"  seed {seed}: wall {wall:.1f} s, coupling iterations per step {coupling['iterations_mean']:.3f} "
+            f"(stalled steps {coupling['stalled_steps']}, longest {coupling['iterations_max']}), gate solves "
+            f"{gate['solve']:.2f} s ({newton:.2f} Newton updates per try), PPE {fluid['ppe_iterations'] / tries:.2f} "
+            f"AMG-CG iterations per try")
 
 
 def main():
@@ -28,7 +72,11 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--full-newton", action="store_true")
     ap.add_argument("--threaded-blas", action="store_true")
+    ap.add_argument("--cold-start", action="store_true")
+    ap.add_argument("--seeds", type=int, default=0, help="round-off variants, one run each (0: --repeat runs)")
     args = ap.parse_args()
+    if args.cold_start:
+        cold_starts()
     if args.full_newton:
         modified = nonlinear.newton
 
@@ -39,6 +87,15 @@ def main():
     if args.threaded_blas:
         runner._blas_threads = lambda model: contextlib.nullcontext()
     simulate(build_scene("coarse-2d", t_end=0.003), progress=False)  # compile, not timed
+    if args.seeds:
+        print(f"gate 2D coarse to t = {args.t_end} s, {args.seeds} round-off variants (cold starts: {args.cold_start})")
+        for seed in range(args.seeds):
+            init = moved_water(seed) if seed else MPSSolver.__init__
+            t0 = time.perf_counter()
+            result = simulate(build_scene("coarse-2d", t_end=args.t_end), progress=False)
+            MPSSolver.__init__ = init
+            print(variant_line(seed, time.perf_counter() - t0, result), flush=True)
+        return
     walls, result = [], None
     for _ in range(args.repeat):
         t0 = time.perf_counter()

@@ -14,8 +14,9 @@ are evaluated with NumPy contractions over the scalar shape-function gradients
 than a vector-valued scikit-fem form on 27-node hexahedra. The internal force, which
 a modified Newton solve evaluates at every update, contracts over the nodes by batched
 matrix products and does the 3 x 3 algebra per quadrature point in Numba
-(``svk_kernels``): 60 us against 220 us with NumPy contractions throughout on the
-2D gate's 16 HexS2 elements of 27 points (a scratch timing, median of 5 x 200 calls).
+(``svk_kernels``): in ``mpsfsi run`` (the 2D gate's 16 HexS2 elements of 27 points) the
+gate's solves took 1.37 ms per coupling iteration against 2.51 ms with NumPy contractions
+throughout (``timings`` in its ``summary.json``).
 """
 from __future__ import annotations
 
