@@ -220,9 +220,12 @@ class ElasticStructure:
         fr = self.free
         if guess is not None:
             guess = np.asarray(guess, dtype=np.float64)
-            if guess.shape != self.u.shape or not np.all(np.isfinite(guess)):
-                raise ValueError(f"{self.body.name}: guess has shape {guess.shape} or a non-finite entry; "
-                                 f"need {len(self.u)} finite displacements (m)")
+            if guess.shape != self.u.shape:
+                raise ValueError(f"{self.body.name}: guess has shape {guess.shape}; need ({len(self.u)},), "
+                                 "a displacement (m) per DOF")
+            if not np.all(np.isfinite(guess)):
+                bad = int(np.flatnonzero(~np.isfinite(guess))[0])
+                raise ValueError(f"{self.body.name}: guess[{bad}] = {guess[bad]}: need a finite displacement (m)")
             guess = guess[fr]
         u0, v0 = self.u[fr].copy(), self.v[fr].copy()
         t0 = time.perf_counter()

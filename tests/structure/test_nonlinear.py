@@ -180,3 +180,5 @@ def test_a_step_taken_again_from_its_own_result_needs_one_update():
     assert np.abs(s.u - first).max() < 1e-8 * np.abs(first).max()
     with pytest.raises(ValueError, match="beam: guess has shape \\(3,\\)"):
         s.step(guess=np.zeros(3))
+    with pytest.raises(ValueError, match="beam: guess\\[7\\] = nan"):
+        s.step(guess=np.where(np.arange(len(s.u)) == 7, np.nan, 0.0))
