@@ -171,8 +171,8 @@ class VCycle:
     def packed(self, A: sp.csr_matrix | None = None, rows: np.ndarray | None = None) -> PackedCycle:
         """The cycle of :meth:`operator` (the same sweeps and transfers) in the arrays of the
         Numba CG (``krylov_kernels``). The coarsest level is solved by the dense
-        pseudo-inverse of its matrix (by its sparse LU factors above :data:`DENSE_MAX`
-        rows), whatever the hierarchy's coarse solver.
+        inverse of its matrix (:func:`dense_inverse`; by its sparse LU factors above
+        :data:`DENSE_MAX` rows), whatever the hierarchy's coarse solver.
 
         Parameters
         ----------
@@ -249,11 +249,12 @@ def _pack_csr(matrices) -> tuple:
 
 
 DENSE_MAX = 2000
-"""Rows up to which a packed cycle solves its coarsest level by the dense pseudo-inverse of
-its matrix (``scipy.linalg.pinv``, as PyAMG's 'pinv' coarse solver) instead of sparse LU
-factors. The pseudo-inverse also takes the singular coarse levels that occur (the 2D
-gate's PPE coarsened to a 1 x 1 zero level, an aggregate whose candidate vanished; with
-LU factors of the small PPEs' coarse levels its solve missed its tolerance at t = 0.315 s).
+"""Rows up to which a packed cycle solves its coarsest level by the dense inverse of its
+matrix (:func:`dense_inverse`: the pseudo-inverse, as PyAMG's 'pinv' coarse solver, where
+it is singular) instead of sparse LU factors. The pseudo-inverse takes the singular coarse
+levels that occur (the 2D gate's PPE coarsened to a 1 x 1 zero level, an aggregate whose
+candidate vanished; with LU factors of the small PPEs' coarse levels its solve missed its
+tolerance at t = 0.315 s).
 A coarse level's factors are nearly full: on the 378-row coarsest level of the 2D dam
 break's PPE at L/40 (14,026 entries) L and U hold 25,163 entries each, and their
 substitutions (then with a branch per entry) took 131 us against 61 us through SuperLU's
@@ -261,14 +262,51 @@ own solve, and the product with the dense matrix, column by column (it vectorise
 us (scratch timings, each call from Python)."""
 
 
+PIVOT_RATIO = 1e-12
+"""Smallest ratio of Cholesky pivots (squared diagonal of the factor, smallest over largest) at
+which :func:`dense_inverse` keeps the factor's inverse; below it, or where the factorisation
+fails, the matrix counts as singular and gets its pseudo-inverse."""
+
+
+def dense_inverse(A: np.ndarray) -> np.ndarray:
+    """The inverse of a dense symmetric positive definite A from its Cholesky factor (LAPACK
+    ``potrf``, ``potri``), or its pseudo-inverse (``scipy.linalg.pinv``) where A is singular.
+
+    An AMG hierarchy's coarsest level is positive definite but for the singular levels of
+    :data:`DENSE_MAX`'s note (an empty row where a candidate vanished), on which the
+    factorisation stops or leaves a pivot :data:`PIVOT_RATIO` below the largest. On the
+    378-row coarsest level of the 2D dam break's PPE at L/40 the Cholesky inverse took 6.3 ms
+    on one thread, the pseudo-inverse (an SVD) 38.5 ms (``python benchmarks/ppe_solve.py``),
+    once per AMG build.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Symmetric (only its lower triangle is read where it is positive definite).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        A^-1, symmetric, or the pseudo-inverse A^+.
+    """
+    factor, info = scipy.linalg.lapack.dpotrf(A, lower=True)
+    if info == 0 and len(A) > 0:
+        pivots = np.diag(factor) ** 2
+        if pivots.min() > PIVOT_RATIO * pivots.max():
+            inverse, info = scipy.linalg.lapack.dpotri(factor, lower=True)
+            if info == 0:
+                return np.tril(inverse) + np.tril(inverse, -1).T
+    return scipy.linalg.pinv(A)
+
+
 def _direct(A, dense: bool) -> tuple:
     """The solve of a square A as ``krylov_kernels.direct_solve`` takes it: its dense
-    pseudo-inverse (``scipy.linalg.pinv``) if ``dense``, else SuperLU's factors
+    inverse (:func:`dense_inverse`) if ``dense``, else SuperLU's factors
     Pr A Pc = L U, each as its strict triangle (CSR) and inverse diagonal."""
     A = sp.csr_matrix(A, dtype=np.float64)
     none = (np.zeros(1, np.int64), np.empty(0, np.int32), np.empty(0), np.empty(0))
     if dense:
-        return (np.ascontiguousarray(scipy.linalg.pinv(A.toarray()).T), *none, *none, np.empty(0, np.int64),
+        return (np.ascontiguousarray(dense_inverse(A.toarray()).T), *none, *none, np.empty(0, np.int64),
                 np.empty(0, np.int64))
     lu = spla.splu(sp.csc_matrix(A))
     factors = []
@@ -302,14 +340,14 @@ class PackedCycle:
     @classmethod
     def direct(cls, A, dense: bool = False) -> PackedCycle:
         """z = A^-1 r without smoothed levels: by the sparse LU factors of A (A diagonal:
-        Jacobi), or by its dense pseudo-inverse.
+        Jacobi), or by its dense inverse (:func:`dense_inverse`).
 
         Parameters
         ----------
         A : sparse matrix, shape (m, m)
             Nonsingular for the factors.
         dense : bool
-            The pseudo-inverse (for a few rows).
+            The dense inverse (for a few rows).
         """
         m = A.shape[0]
         none = _pack_csr([])

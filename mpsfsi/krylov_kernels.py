@@ -8,8 +8,8 @@ compiled code, on the same parallel kernels (``csr_kernels``).
 
 The cycle comes packed (``mpsfsi.amg.PackedCycle``): levels 0..L-1 are smoothed (a
 forward block Gauss-Seidel sweep from zero before the coarse correction, a backward one
-after, as ``amg.VCycle``), level L is solved directly: by the dense pseudo-inverse of
-its matrix up to ``amg.DENSE_MAX`` rows, else by its sparse LU factors. Several CSR
+after, as ``amg.VCycle``), level L is solved directly: by the dense inverse of its
+matrix (``amg.dense_inverse``) up to ``amg.DENSE_MAX`` rows, else by its sparse LU factors. Several CSR
 matrices are packed as one tuple (ptr_off, ent_off, indptr, indices, data): matrix k has
 the row pointers indptr[ptr_off[k]:ptr_off[k + 1]] (counted from its own first entry)
 and the entries ent_off[k]:ent_off[k + 1] of indices and data. Vectors of every level
@@ -31,7 +31,7 @@ def csr_at(pack, k):
 
 @njit_serial
 def direct_solve(coarsest, b, x, y):
-    """x = C b with a dense C (a pseudo-inverse, stored transposed) where
+    """x = C b with a dense C (an inverse or pseudo-inverse, stored transposed) where
     ``coarsest`` holds one, else x = A^-1 b from SuperLU's factors Pr A Pc = L U
     (``scipy.sparse.linalg.splu``): ``coarsest`` = (C^T, the strictly lower part of L as
     CSR and L's inverse diagonal, the strictly upper part of U and its inverse diagonal,

@@ -2,6 +2,7 @@
 import numpy as np
 import pyamg
 import pytest
+import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -239,6 +240,29 @@ def test_a_cycle_without_row_blocks_cannot_be_packed():
     A = pyamg.gallery.poisson((20, 20), format="csr")
     with pytest.raises(ValueError, match="blocks = None"):
         VCycle(pyamg.smoothed_aggregation_solver(A)).packed()
+
+
+def test_the_dense_inverse_is_the_inverse_or_where_singular_the_pseudo_inverse():
+    """``amg.dense_inverse`` (a packed cycle's coarsest level): A^-1 of a positive definite A
+    from its Cholesky factor, symmetric; the pseudo-inverse where a row is empty (a vanished
+    candidate) or a pivot is below ``PIVOT_RATIO`` of the largest, where the factorisation
+    itself still succeeds."""
+    A = pyamg.gallery.poisson((12, 12), format="csr").toarray()
+    inverse = amg.dense_inverse(A)
+    assert np.array_equal(inverse, inverse.T)
+    assert np.linalg.norm(A @ inverse - np.eye(len(A))) <= 1e-12 * np.linalg.cond(A)
+    singular = A.copy()
+    singular[5, :] = singular[:, 5] = 0.0
+    near = A.copy()                     # row 5's Schur complement 1e-15 a_55: the last pivot
+    near[[5, -1]] = near[[-1, 5]]
+    near[:, [5, -1]] = near[:, [-1, 5]]
+    rest = slice(0, -1)
+    near[-1, -1] = 1e-15 * A[5, 5] + near[-1, rest] @ np.linalg.solve(near[rest, rest], near[rest, -1])
+    assert scipy.linalg.lapack.dpotrf(near, lower=True)[1] == 0
+    for M in (singular, near, np.zeros((1, 1))):
+        expected = scipy.linalg.pinv(M)
+        assert np.linalg.norm(amg.dense_inverse(M) - expected) <= 1e-12 * max(np.linalg.norm(expected), 1.0)
+    assert np.linalg.norm(scipy.linalg.pinv(near)) < 1e3 < np.linalg.norm(np.linalg.inv(near))
 
 
 def test_a_pseudo_inverse_coarse_solver_stays_one_in_the_packed_cycle():
