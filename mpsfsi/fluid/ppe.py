@@ -380,7 +380,8 @@ class PPESolver:
     """Most active-set passes of :meth:`solve_nonnegative`."""
 
     def solve_nonnegative(self, A: sp.csr_matrix, b: np.ndarray, free: np.ndarray, diag_surface: float,
-                          x0: np.ndarray | None = None, ids: np.ndarray | None = None, dependent=None):
+                          x0: np.ndarray | None = None, ids: np.ndarray | None = None, dependent=None,
+                          tension: np.ndarray | None = None):
         """Solve the linear complementarity problem p >= 0, w = A p - b >= 0, p w = 0 on the rows ``free``.
 
         Water that cannot hold tension: the rows in tension (p = 0, w > 0) are found by the
@@ -391,7 +392,9 @@ class PPESolver:
         in its own pattern: ``ppe_kernels.zero_rows``), and a p = 0 row whose equation
         asks for a positive pressure (w < 0) is freed again, until the set settles (at
         most ``MAX_PASSES`` passes) or within the solver's tolerance. ``dependent`` adds
-        the rows that follow from the set.
+        the rows that follow from the set. The first pass takes the rows ``tension`` (those of
+        the step before) as the set: the method reaches the same solution from any first
+        set, the unique one of an M-matrix's problem, in fewer passes from a close one.
 
         Parameters
         ----------
@@ -404,6 +407,8 @@ class PPESolver:
         dependent : callable, optional
             ``dependent(tension)`` -> the further rows (bool, shape (m,)) that are p = 0
             because of the rows ``tension`` (walls whose water has separated).
+        tension : ndarray, shape (m,), bool, optional
+            The first pass's rows in tension (those of ``free`` among them); default none.
 
         Returns
         -------
@@ -413,7 +418,9 @@ class PPESolver:
             The rows in tension (p = 0).
         passes : int
         """
-        tension = np.zeros(len(b), bool)
+        tension = np.zeros(len(b), bool) if tension is None else free & tension
+        if dependent is not None and tension.any():
+            tension |= dependent(tension)
         x0 = np.zeros(len(b)) if x0 is None else x0
         iterations, rebuilt = 0, False
         for passes in range(1, self.MAX_PASSES + 1):

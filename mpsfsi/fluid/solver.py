@@ -166,6 +166,7 @@ class MPSSolver:
         self._moving_ids = particles.indices(*MOVING_KINDS)
         self._surface = np.zeros(particles.n, bool)
         self._density = np.zeros(particles.n)
+        self._tension = np.zeros(particles.n, bool)     # rows in tension (p = 0) of the last PPE
         radius = max(params.re_grad, params.re_lap) * l0
         self._list = NeighbourList(lo, hi, radius, params.skin * l0,
                                    short_radius=min((params.re_grad + self.COLLISION_MARGIN) * l0, radius))
@@ -322,7 +323,7 @@ class MPSSolver:
             return
         if may_sort and self._steps_since_sort >= self.params.resort_interval:
             perm = self._list.cell_order            # from the previous build: still a good order
-            for name in ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density"):
+            for name in ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density", "_tension"):
                 setattr(self, name, getattr(self, name)[perm])
             self._index_kinds()
             self._steps_since_sort = 0
@@ -470,6 +471,9 @@ class MPSSolver:
             # a wall that a rebuild of the lists in this try left without a list is dry now
             unlisted = self._member & (self._kind != FLUID) & ~self._list.listed
             dry, ppe_surface = dry | unlisted, ppe_surface | unlisted
+            # its p = 0 rows neither on the free surface nor dry: those in tension, where the
+            # next step's active set starts
+            self._tension = ppe_surface & ~self._surface & ~dry
         row_of = self._row_of.copy()
         row_of[dry] = -1
         # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
@@ -513,8 +517,11 @@ class MPSSolver:
             touched = self._walls_near(fluid)
             result, tension, passes = self._ppe.solve_nonnegative(
                 A, b, ~surf, coef_lap * self.lap.n0, x0, self._order[m],
-                lambda zero: touched & ~self._walls_near(fluid & self._member_mask(~(zero | surf))))
+                lambda zero: touched & ~self._walls_near(fluid & self._member_mask(~(zero | surf))),
+                self._tension[m])
             ppe_surface[m[tension]] = True
+            self._tension[:] = False
+            self._tension[m[tension]] = True
             surf = ppe_surface[m]
         else:
             result = self._ppe.solve(A, b, x0=x0, ids=self._order[m])

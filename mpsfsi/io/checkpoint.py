@@ -168,7 +168,7 @@ def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
 # --- state of the sub-models ---------------------------------------------------
 
 _STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations", "_jacobian_at")
-_FLUID_ARRAYS = ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density")
+_FLUID_ARRAYS = ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density", "_tension")
 _PPE_FIELDS = ("builds", "_slot", "_uses", "_first_iterations", "_last_iterations", "_size")
 
 

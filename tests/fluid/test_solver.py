@@ -6,6 +6,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from mpsfsi.fluid import operator_kernels as ok
+from mpsfsi.fluid import ppe
 from mpsfsi.fluid.particles import FLUID, GHOST, MOVING, MOVING_GHOST, WALL, Particles
 from mpsfsi.fluid.probes import pressure_at, surge_front, water_height
 from mpsfsi.fluid.seeding import box_tank, fluid_block
@@ -539,6 +540,30 @@ def test_cavitation_solves_the_complementarity_problem():
     tension = solver.switches[1] & ~solver.free_surface & ~solver.switches[0]
     assert tension.sum() >= 4 and np.all(solver.ppe_pressure[tension] == 0.0) and info["ppe_passes"] >= 2
     assert np.all(solver.ppe_pressure[moving] == 0.0)
+
+
+def test_the_active_set_reaches_the_same_pressure_from_any_first_set():
+    """The cavitating rows of the withdrawn piston's PPE (``PPESolver.solve_nonnegative``):
+    started from the rows in tension that a first solve found, one pass and the same
+    pressure; started from every free row in tension, the same pressure and rows (the
+    complementarity problem of an M-matrix has one solution)."""
+    parts, moving, v = withdrawn_piston()
+    solver = MPSSolver(parts, MPSParams(l0=0.02, dim=2, cavitation=True, clamp_negative_pressure=False))
+    solver.set_moving(parts.x[moving], v)
+    solver.step(1e-3)
+    A, b = (a.copy() for a in solver.ppe_system)
+    rows = solver.ppe_rows
+    found = (solver.switches[1] & ~solver.free_surface & ~solver.switches[0])[rows]
+    free = ~solver.switches[1][rows] | found
+    diag_surface = A.diagonal()[~free][0]
+    cold, tension, passes = ppe.PPESolver(tol=1e-10).solve_nonnegative(A, b, free, diag_surface)
+    assert passes >= 3 and np.array_equal(tension, found)
+    for first in (found, free):
+        warm, again, passes_warm = ppe.PPESolver(tol=1e-10).solve_nonnegative(A, b, free, diag_surface,
+                                                                               tension=first)
+        np.testing.assert_array_equal(again, found)
+        np.testing.assert_allclose(warm.p, cold.p, rtol=0, atol=1e-8 * cold.p.max())
+        assert passes_warm == 1 if first is found else passes_warm >= 2
 
 
 def test_frozen_switches_replace_the_solvers_own():
