@@ -10,13 +10,17 @@ solves. Two switches undo this library's choices for an A/B comparison:
   of keeping it over iterations and steps (modified Newton, ``contraction = 0.1``);
 - ``--threaded-blas``: let OpenBLAS run its own threads beside Numba's during the run;
 - ``--cold-start``: start each coupling iteration's PPE and structure solves from t_n's
-  pressure and the Newmark predictor instead of the iteration before's results.
+  pressure and the Newmark predictor instead of the iteration before's results, and each
+  step's active set of cavitating rows empty instead of with the step before's rows in
+  tension.
 
 ``--seeds K`` runs K round-off variants once each instead (seed 0 as built, seed k > 0
 with the water moved by 1e-9 l0, normal, seed k): the coupling iterations depend on the
 stalled steps, which round-off moves. Each run's line gives the wall time, coupling
 iterations per step, stalled steps and the longest step, the gate's solve time and
-Newton updates per try, and the PPE's AMG-CG iterations per try.
+Newton updates per try, the PPE's AMG-CG iterations per try and the active set's passes
+(PPE solves) per step where it is sought (the first try of a step; the later ones keep
+its rows).
 
     python benchmarks/gate_2d.py [--t-end 0.03] [--repeat 3] [--full-newton] [--threaded-blas]
                                  [--cold-start] [--seeds K]
@@ -30,6 +34,7 @@ import numpy as np
 
 from cases.dambreak_gate import build_scene
 from mpsfsi import runner, simulate
+from mpsfsi.fluid import ppe
 from mpsfsi.fluid.particles import FLUID
 from mpsfsi.fluid.solver import MPSSolver
 from mpsfsi.structure import nonlinear
@@ -37,10 +42,25 @@ from mpsfsi.structure.body import ElasticStructure
 
 
 def cold_starts():
-    """Drop the guesses that the strong coupling passes to the fluid's and the gate's steps."""
-    fluid_step, structure_step = MPSSolver.step, ElasticStructure.step
+    """Drop the guesses that the strong coupling passes to the fluid's and the gate's steps, and
+    the cavitating rows of the step before."""
+    fluid_step, structure_step, active_set = MPSSolver.step, ElasticStructure.step, ppe.PPESolver.solve_nonnegative
     MPSSolver.step = lambda self, dt=None, guess=None: fluid_step(self, dt)
     ElasticStructure.step = lambda self, f=None, guess=None: structure_step(self, f)
+    ppe.PPESolver.solve_nonnegative = lambda *args, tension=None, **kwargs: active_set(*args[:8], **kwargs)
+
+
+def count_passes():
+    """Count the active set's solves (``PPESolver.solve_nonnegative``) into the returned list."""
+    active_set, passes = ppe.PPESolver.solve_nonnegative, []
+
+    def counted(*args, **kwargs):
+        result = active_set(*args, **kwargs)
+        passes.append(result[2])
+        return result
+
+    ppe.PPESolver.solve_nonnegative = counted
+    return passes
 
 
 def moved_water(seed: int):
@@ -56,14 +76,14 @@ def moved_water(seed: int):
     return init
 
 
-def variant_line(seed, wall, result):
+def variant_line(seed, wall, result, passes):
     gate, coupling, fluid = result.timings["gate"], result.timings["coupling"], result.timings["fluid"]
     tries = coupling["iterations_mean"] * result.steps
     newton = np.mean(next(iter(result.model.structures.values())).iterations)
     return (f"  seed {seed}: wall {wall:.1f} s, coupling iterations per step {coupling['iterations_mean']:.3f} "
             f"(stalled steps {coupling['stalled_steps']}, longest {coupling['iterations_max']}), gate solves "
             f"{gate['solve']:.2f} s ({newton:.2f} Newton updates per try), PPE {fluid['ppe_iterations'] / tries:.2f} "
-            f"AMG-CG iterations per try")
+            f"AMG-CG iterations per try, {np.mean(passes):.2f} active-set passes per step")
 
 
 def main():
@@ -87,17 +107,20 @@ def main():
     if args.threaded_blas:
         runner._blas_threads = lambda model: contextlib.nullcontext()
     simulate(build_scene("coarse-2d", t_end=0.003), progress=False)  # compile, not timed
+    passes = count_passes()
     if args.seeds:
         print(f"gate 2D coarse to t = {args.t_end} s, {args.seeds} round-off variants (cold starts: {args.cold_start})")
         for seed in range(args.seeds):
             init = moved_water(seed) if seed else MPSSolver.__init__
+            passes.clear()
             t0 = time.perf_counter()
             result = simulate(build_scene("coarse-2d", t_end=args.t_end), progress=False)
             MPSSolver.__init__ = init
-            print(variant_line(seed, time.perf_counter() - t0, result), flush=True)
+            print(variant_line(seed, time.perf_counter() - t0, result, passes), flush=True)
         return
     walls, result = [], None
     for _ in range(args.repeat):
+        passes.clear()
         t0 = time.perf_counter()
         result = simulate(build_scene("coarse-2d", t_end=args.t_end), progress=False)
         walls.append(time.perf_counter() - t0)
@@ -108,7 +131,8 @@ def main():
           f"({', '.join(f'{w:.2f}' for w in walls)})")
     print(f"  coupling iterations per step {coupling['iterations_mean']:.2f} (max {coupling['iterations_max']}, "
           f"stalled steps {coupling['stalled_steps']})")
-    print(f"  gate Newton solves {gate['solve']:.2f} s, factorisations {gate['setup']:.2f} s (last run)")
+    print(f"  gate Newton solves {gate['solve']:.2f} s, factorisations {gate['setup']:.2f} s, "
+          f"active-set passes per step {np.mean(passes):.2f} (last run)")
     print(f"  C_ux at the end {result.probes['C_ux'][-1] * 1e3:.4f} mm")
 
 
