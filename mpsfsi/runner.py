@@ -2,6 +2,7 @@
 (Fig 3); probes and energies are recorded as arrays, frames written for ParaView."""
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
@@ -578,20 +580,39 @@ def _check_cfl(f, dt_f: float) -> None:
                          f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
 
 
-def _independent_columns(V: np.ndarray, eps: float) -> np.ndarray:
-    """Indices of the columns of V kept by QR filtering: in order, a column is dropped
-    when the part of it orthogonal to the columns kept before it is below ``eps`` of its norm."""
-    Q = np.empty((V.shape[0], 0))
+def _filtered_qr(V: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """QR filtering of the columns of V: in order, a column is dropped when the part of it
+    orthogonal to the columns kept before it is below ``eps`` of its norm.
+
+    Classical Gram-Schmidt, twice per column, into preallocated factors.
+
+    Returns
+    -------
+    keep : ndarray of int
+        The kept columns.
+    Q : ndarray, shape (n, k)
+        Orthonormal columns.
+    R : ndarray, shape (k, k)
+        Upper triangular, with V[:, keep] = Q R.
+    """
+    n, m = V.shape
+    Q, R = np.empty((n, m), order="F"), np.zeros((m, m))
     keep = []
-    for j in range(V.shape[1]):
-        v = V[:, j]
-        w = v - Q @ (Q.T @ v)
-        w = w - Q @ (Q.T @ w)  # re-orthogonalise (classical Gram-Schmidt twice)
-        n = np.linalg.norm(w)
-        if n > eps * np.linalg.norm(v):
-            Q = np.column_stack([Q, w / n])
+    for j in range(m):
+        v, k = V[:, j], len(keep)
+        basis = Q[:, :k]
+        first = basis.T @ v
+        w = v - basis @ first
+        second = basis.T @ w          # re-orthogonalise
+        w -= basis @ second
+        norm = math.sqrt(w @ w)
+        if norm > eps * math.sqrt(v @ v):
+            Q[:, k] = w / norm
+            R[:k, k] = first + second
+            R[k, k] = norm
             keep.append(j)
-    return np.asarray(keep, dtype=int)
+    k = len(keep)
+    return np.asarray(keep, dtype=int), Q[:, :k], R[:k, :k]
 
 
 class _QuasiNewton:
@@ -617,8 +638,8 @@ class _QuasiNewton:
         V, W = self._differences()
         if V is None:
             return None
-        keep = _independent_columns(V, self.filter)
-        c = np.linalg.lstsq(V[:, keep], -self.residuals[-1], rcond=None)[0]
+        keep, Q, R = _filtered_qr(V, self.filter)
+        c = scipy.linalg.solve_triangular(R, -(Q.T @ self.residuals[-1]))     # min |V c + r|
         return out + W[:, keep] @ c
 
     def _differences(self):

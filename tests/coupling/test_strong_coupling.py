@@ -47,15 +47,20 @@ def test_aitken_refuses_subcycling():
 
 def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
     """Columns are kept in order; one whose part outside the span of those before it is
-    below ``eps`` of its norm is dropped (the huge IQN-ILS coefficients it would give)."""
-    from mpsfsi.runner import _independent_columns
+    below ``eps`` of its norm is dropped (the huge IQN-ILS coefficients it would give). The
+    kept columns are Q R, Q orthonormal and R upper triangular."""
+    from mpsfsi.runner import _filtered_qr
 
     rng = np.random.default_rng(0)
     a, b, c = rng.standard_normal((3, 50))
     V = np.column_stack([a, b, a + b + 1e-3 * c, c])
-    assert _independent_columns(V, 0.1).tolist() == [0, 1, 3]
-    # kept at a small eps, the third column makes the fourth a combination of the first three
-    assert _independent_columns(V, 1e-6).tolist() == [0, 1, 2]
+    for eps, kept in ((0.1, [0, 1, 3]), (1e-6, [0, 1, 2])):
+        # kept at a small eps, the third column makes the fourth a combination of the first three
+        keep, Q, R = _filtered_qr(V, eps)
+        assert keep.tolist() == kept
+        np.testing.assert_allclose(Q @ R, V[:, keep], rtol=0, atol=1e-13 * np.abs(V).max())
+        np.testing.assert_allclose(Q.T @ Q, np.eye(3), rtol=0, atol=1e-13)
+        assert np.array_equal(R, np.triu(R))
 
 
 @pytest.mark.parametrize("kwargs, match", [
