@@ -121,7 +121,8 @@ class MPSParams:
         row whose fluid neighbours within 1.5 l0 are all p = 0 rows (the water beside it
         has separated: ``MPSSolver._walls_near``). Unlike the clamp, the pressure the
         gradient uses then solves the PPE: where water separates from a wall (the free
-        end of a gate) the wall feels no suction and the water no pull, at any dt.
+        end of a gate) the wall feels no suction and the water no pull, at any dt. Each
+        step's active set starts from the rows in tension of the step before.
     compressibility : float, 1/Pa
         Artificial compressibility rho kappa / dt^2 added to the PPE diagonal, so that
         the matrix is positive definite also without a free surface (water: 4.5e-10).
