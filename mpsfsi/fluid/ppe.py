@@ -226,9 +226,10 @@ coarsens down to :data:`SMALL_COARSE` rows instead."""
 
 SMALL_COARSE = 10
 """The coarsest level of a PPE of at most :data:`MAX_COARSE` rows (PyAMG's default, solved
-by a dense inverse, ``amg.dense_inverse``). A direct solve of the whole PPE would be refactorised as the
-matrix changes, step by step: in the 2D gate (``dambreak-gate`` coarse-2d, about 700
-rows) 500 factorisations took 2.9 s of a 0.02 s run's 11 s (a scratch profile)."""
+by a dense inverse, ``amg.dense_inverse``). A direct solve of the whole PPE would be
+refactorised as the matrix changes, step by step: in the 2D gate (``dambreak-gate``
+coarse-2d, about 700 rows) 500 factorisations took 2.9 s of a 0.02 s run's 11 s (a
+scratch profile)."""
 
 
 def amg_hierarchy(A, theta: float) -> pyamg.MultilevelSolver:

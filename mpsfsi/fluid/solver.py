@@ -323,7 +323,7 @@ class MPSSolver:
             return
         if may_sort and self._steps_since_sort >= self.params.resort_interval:
             perm = self._list.cell_order            # from the previous build: still a good order
-            for name in ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density", "_tension"):
+            for name in self.PARTICLE_ARRAYS:
                 setattr(self, name, getattr(self, name)[perm])
             self._index_kinds()
             self._steps_since_sort = 0
@@ -471,9 +471,10 @@ class MPSSolver:
             # a wall that a rebuild of the lists in this try left without a list is dry now
             unlisted = self._member & (self._kind != FLUID) & ~self._list.listed
             dry, ppe_surface = dry | unlisted, ppe_surface | unlisted
-            # its p = 0 rows neither on the free surface nor dry: those in tension, where the
-            # next step's active set starts
-            self._tension = ppe_surface & ~self._surface & ~dry
+            if P.cavitation:
+                # its p = 0 rows neither on the free surface nor dry: those in tension, where
+                # the next step's active set starts
+                self._tension = ppe_surface & ~self._surface & ~dry
         row_of = self._row_of.copy()
         row_of[dry] = -1
         # Eq 8 at the fluid rows; at the wall rows as well (wall_source = 'all', their ghost
@@ -603,6 +604,10 @@ class MPSSolver:
     SEPARATION = 1.5
     """Distance (l0) of a wall row's fluid neighbours for :meth:`_walls_near`: the nearest
     lattice neighbours, l0 and sqrt(2) l0 away."""
+
+    PARTICLE_ARRAYS = ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density", "_tension")
+    """The per-particle arrays of the solver's state, in its internal order: permuted together
+    when the particles are re-sorted, saved in checkpoints (``mpsfsi.io.checkpoint``)."""
 
     def run(self, t_end: float, callback=None) -> None:
         """Step with the adaptive time step until ``time`` reaches ``t_end`` (s).

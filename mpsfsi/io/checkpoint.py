@@ -168,7 +168,6 @@ def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
 # --- state of the sub-models ---------------------------------------------------
 
 _STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations", "_jacobian_at")
-_FLUID_ARRAYS = ("_x", "_v", "_p", "_p_ppe", "_kind", "_order", "_surface", "_density", "_tension")
 _PPE_FIELDS = ("builds", "_slot", "_uses", "_first_iterations", "_last_iterations", "_size")
 
 
@@ -232,7 +231,7 @@ def fluid_state(f, matrix: bool = True) -> dict:
     ppe = f._ppe
     held = matrix and ppe._M is not None and ppe.matrix is not None
     return {
-        "arrays": {name: getattr(f, name).copy() for name in _FLUID_ARRAYS},
+        "arrays": {name: getattr(f, name).copy() for name in f.PARTICLE_ARRAYS},
         "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
         "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
         "phase_seconds": dict(f._phase_seconds), "ppe_iterations": f._ppe_iterations,
