@@ -47,7 +47,7 @@ def cold_starts():
     fluid_step, structure_step, active_set = MPSSolver.step, ElasticStructure.step, ppe.PPESolver.solve_nonnegative
     MPSSolver.step = lambda self, dt=None, guess=None: fluid_step(self, dt)
     ElasticStructure.step = lambda self, f=None, guess=None: structure_step(self, f)
-    ppe.PPESolver.solve_nonnegative = lambda *args, tension=None, **kwargs: active_set(*args[:8], **kwargs)
+    ppe.PPESolver.solve_nonnegative = lambda *args, tension=None, **kwargs: active_set(*args, **kwargs)
 
 
 def count_passes():
@@ -83,7 +83,7 @@ def variant_line(seed, wall, result, passes):
     return (f"  seed {seed}: wall {wall:.1f} s, coupling iterations per step {coupling['iterations_mean']:.3f} "
             f"(stalled steps {coupling['stalled_steps']}, longest {coupling['iterations_max']}), gate solves "
             f"{gate['solve']:.2f} s ({newton:.2f} Newton updates per try), PPE {fluid['ppe_iterations'] / tries:.2f} "
-            f"AMG-CG iterations per try, {np.mean(passes):.2f} active-set passes per step")
+            f"AMG-CG iterations per try, {np.mean(passes) if passes else 0.0:.2f} active-set passes per step")
 
 
 def main():
@@ -132,7 +132,7 @@ def main():
     print(f"  coupling iterations per step {coupling['iterations_mean']:.2f} (max {coupling['iterations_max']}, "
           f"stalled steps {coupling['stalled_steps']})")
     print(f"  gate Newton solves {gate['solve']:.2f} s, factorisations {gate['setup']:.2f} s, "
-          f"active-set passes per step {np.mean(passes):.2f} (last run)")
+          f"active-set passes per step {np.mean(passes) if passes else 0.0:.2f} (last run)")
     print(f"  C_ux at the end {result.probes['C_ux'][-1] * 1e3:.4f} mm")
 
 

@@ -7,16 +7,15 @@ call, ``krylov.cg`` with ``VCycle.packed``) and by Jacobi-CG, ``--repeat`` times
 with the hierarchy built once: the median time per solve and per iteration, and of one
 V-cycle alone; and the dense inverse of its coarsest level that a packed cycle keeps
 (``amg.dense_inverse``, by Cholesky factors) against the pseudo-inverse (an SVD), each
-taken once per AMG build (median of --repeat / 10 + 1). The small PPEs (L/20: about 1,000 rows) are those of the 2D gate
-(``mpsfsi run``), where the time between kernel calls counted most; L/100 has the rows
-of the 2D speed case (20,000 fluid particles).
+taken once per AMG build (median of --repeat / 10 + 1). The small PPEs (L/20: about
+1,000 rows) are those of the 2D gate (``mpsfsi run``), where the time between kernel
+calls counted most; L/100 has the rows of the 2D speed case (20,000 fluid particles).
 
     python benchmarks/ppe_solve.py [--n 20 40 100] [--steps 30] [--repeat 50]
 """
 import argparse
 
 import scipy.linalg
-
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 

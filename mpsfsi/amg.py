@@ -263,8 +263,8 @@ us (scratch timings, each call from Python)."""
 
 
 PIVOT_RATIO = 1e-12
-"""Smallest ratio of Cholesky pivots (squared diagonal of the factor, smallest over largest) at
-which :func:`dense_inverse` keeps the factor's inverse; below it, or where the factorisation
+"""Ratio of Cholesky pivots (squared diagonal of the factor, smallest over largest) above which
+:func:`dense_inverse` keeps the factor's inverse; at or below it, or where the factorisation
 fails, the matrix counts as singular and gets its pseudo-inverse."""
 
 

@@ -580,9 +580,16 @@ def _check_cfl(f, dt_f: float) -> None:
                          f"t = {f.time:.4g} s; lower dt or the coupling ratio k")
 
 
+QR_FLOOR = 1e-13
+"""Smallest relative part of a column outside the span of the kept ones that
+:func:`_filtered_qr` keeps (a few hundred round-offs)."""
+
+
 def _filtered_qr(V: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """QR filtering of the columns of V: in order, a column is dropped when the part of it
-    orthogonal to the columns kept before it is below ``eps`` of its norm.
+    orthogonal to the columns kept before it is below ``eps`` of its norm (at least
+    :data:`QR_FLOOR`: a column that the kept ones span up to round-off is dropped also at
+    ``eps = 0``, so that R stays invertible).
 
     Classical Gram-Schmidt, twice per column, into preallocated factors.
 
@@ -596,6 +603,7 @@ def _filtered_qr(V: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.
         Upper triangular, with V[:, keep] = Q R.
     """
     n, m = V.shape
+    eps = max(eps, QR_FLOOR)
     Q, R = np.empty((n, m), order="F"), np.zeros((m, m))
     keep = []
     for j in range(m):

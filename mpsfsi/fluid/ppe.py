@@ -394,8 +394,9 @@ class PPESolver:
         asks for a positive pressure (w < 0) is freed again, until the set settles (at
         most ``MAX_PASSES`` passes) or within the solver's tolerance. ``dependent`` adds
         the rows that follow from the set. The first pass takes the rows ``tension`` (those of
-        the step before) as the set: the method reaches the same solution from any first
-        set, the unique one of an M-matrix's problem, in fewer passes from a close one.
+        the step before) and the rows that follow from them as the set: for the M-matrix
+        problem alone the method reaches its unique solution from any first set (within the
+        solver's tolerance), in fewer passes from a close one.
 
         Parameters
         ----------

@@ -472,8 +472,9 @@ class MPSSolver:
             unlisted = self._member & (self._kind != FLUID) & ~self._list.listed
             dry, ppe_surface = dry | unlisted, ppe_surface | unlisted
             if P.cavitation:
-                # its p = 0 rows neither on the free surface nor dry: those in tension, where
-                # the next step's active set starts
+                # its p = 0 rows neither on this try's free surface nor dry: the first try's
+                # rows in tension (but for surface flags that changed since), where the next
+                # step's active set starts
                 self._tension = ppe_surface & ~self._surface & ~dry
         row_of = self._row_of.copy()
         row_of[dry] = -1
@@ -519,7 +520,7 @@ class MPSSolver:
             result, tension, passes = self._ppe.solve_nonnegative(
                 A, b, ~surf, coef_lap * self.lap.n0, x0, self._order[m],
                 lambda zero: touched & ~self._walls_near(fluid & self._member_mask(~(zero | surf))),
-                self._tension[m])
+                tension=self._tension[m])
             ppe_surface[m[tension]] = True
             self._tension[:] = False
             self._tension[m[tension]] = True

@@ -3,6 +3,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from cases import hydrostatic_plate
 from mpsfsi.case import resolve_params
@@ -47,12 +48,13 @@ def test_aitken_refuses_subcycling():
 
 def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
     """Columns are kept in order; one whose part outside the span of those before it is
-    below ``eps`` of its norm is dropped (the huge IQN-ILS coefficients it would give). The
-    kept columns are Q R, Q orthonormal and R upper triangular."""
+    below ``eps`` of its norm is dropped (the huge IQN-ILS coefficients it would give), and
+    at eps = 0 one that the others span up to round-off. The kept columns are Q R, Q
+    orthonormal, and R^-1 Q^T r (the IQN-ILS coefficients) is their least-squares fit."""
     from mpsfsi.runner import _filtered_qr
 
     rng = np.random.default_rng(0)
-    a, b, c = rng.standard_normal((3, 50))
+    a, b, c, r = rng.standard_normal((4, 50))
     V = np.column_stack([a, b, a + b + 1e-3 * c, c])
     for eps, kept in ((0.1, [0, 1, 3]), (1e-6, [0, 1, 2])):
         # kept at a small eps, the third column makes the fourth a combination of the first three
@@ -60,7 +62,9 @@ def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
         assert keep.tolist() == kept
         np.testing.assert_allclose(Q @ R, V[:, keep], rtol=0, atol=1e-13 * np.abs(V).max())
         np.testing.assert_allclose(Q.T @ Q, np.eye(3), rtol=0, atol=1e-13)
-        assert np.array_equal(R, np.triu(R))
+        fit = np.linalg.lstsq(V[:, keep], r, rcond=None)[0]
+        np.testing.assert_allclose(scipy.linalg.solve_triangular(R, Q.T @ r), fit, rtol=1e-10)
+    assert _filtered_qr(np.column_stack([a, b, a + b]), 0.0)[0].tolist() == [0, 1]
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -564,6 +564,20 @@ def test_the_active_set_reaches_the_same_pressure_from_any_first_set():
         np.testing.assert_array_equal(again, found)
         np.testing.assert_allclose(warm.p, cold.p, rtol=0, atol=1e-8 * cold.p.max())
         assert passes_warm == 1 if first is found else passes_warm >= 2
+    # rows that follow from the set (a wall whose water separated) join the first set too
+    extra = np.zeros_like(free)
+    extra[np.flatnonzero(free & ~found)[np.argmax(cold.p[free & ~found])]] = True
+
+    def dependent(tension):
+        return extra if tension.any() else np.zeros_like(tension)
+
+    cold, tension, _ = ppe.PPESolver(tol=1e-10).solve_nonnegative(A, b, free, diag_surface, dependent=dependent)
+    assert tension[extra].all() and cold.p[extra] == 0.0
+    warm, again, passes_warm = ppe.PPESolver(tol=1e-10).solve_nonnegative(
+        A, b, free, diag_surface, dependent=dependent, tension=tension & ~extra)
+    np.testing.assert_array_equal(again, tension)
+    np.testing.assert_allclose(warm.p, cold.p, rtol=0, atol=1e-8 * cold.p.max())
+    assert passes_warm == 1
 
 
 def test_frozen_switches_replace_the_solvers_own():
