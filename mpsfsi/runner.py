@@ -700,10 +700,9 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
     iteration (``MPSSolver.switches``) hold for the later ones. The PPE and structure
     solves of each iteration after the first start from the pressure and displacement of
     the one before (which differ from theirs by the guess's change only), not from t_n's
-    and the Newmark predictor; an AMG hierarchy that the first iteration builds for the
-    PPE serves the later ones.
+    and the Newmark predictor.
     """
-    from mpsfsi.io.checkpoint import fluid_state, ppe_bookkeeping, restore_fluid
+    from mpsfsi.io.checkpoint import fluid_state, restore_fluid
 
     model, f, cfg = run.model, run.model.fluid, run.model.scene.coupling
     dim = f.params.dim
@@ -745,7 +744,7 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
 
     def back_to_t_n():
         restore_fluid(f, fluid0, totals=False)
-        f._ppe._M, f._ppe.matrix = hierarchy  # a preconditioner: t_n's, or the one the first iteration built
+        f._ppe._M, f._ppe.matrix = hierarchy  # a preconditioner: the hierarchy of t_n serves every iteration
         for name, s in bodies.items():
             for k in fields:
                 setattr(s, k, np.copy(state0[name][k]) if np.ndim(state0[name][k]) else state0[name][k].item())
@@ -758,10 +757,6 @@ def _strong_step(run: _Run, css: _Coupled, dt: float, loads: dict, cycle: int, r
             out = iterate(guess)
             if cfg.freeze and f.frozen is None:
                 f.frozen = f.switches
-            if it == 1 and f._ppe.builds != fluid0["ppe"]["builds"]:
-                # the hierarchy that the first iteration built serves the later ones, which
-                # would each build it again from t_n's counts
-                fluid0["ppe"], hierarchy = ppe_bookkeeping(f._ppe), (f._ppe._M, f._ppe.matrix)
         except (DivergenceError, ValueError):
             # a guess far off the converged one can load the structure or squeeze the fluid
             # beyond what a step survives: go half way back to the last guess that did

@@ -103,8 +103,7 @@ class MPSSolver:
         phase of :meth:`step` (``neighbours``, ``density``, ``ppe_assembly``,
         ``ppe_solve``, ``rest``), ``ppe_iterations`` (Krylov iterations), and the
         solver's counts ``list_builds`` (neighbour lists built) and ``amg_builds`` (AMG
-        hierarchies built), which a coupling iteration's return to t_n resets (but for a
-        hierarchy that a step's first iteration built).
+        hierarchies built), which a coupling iteration's return to t_n resets.
     grad, lap : LatticeConstants
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None

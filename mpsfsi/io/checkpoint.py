@@ -235,7 +235,7 @@ def fluid_state(f, matrix: bool = True) -> dict:
         "time": f.time, "n_steps": f.n_steps, "steps_since_sort": f._steps_since_sort,
         "list_positions": _copy(f._list._x_ref), "list_builds": f._list.builds,
         "phase_seconds": dict(f._phase_seconds), "ppe_iterations": f._ppe_iterations,
-        "ppe": ppe_bookkeeping(ppe),
+        "ppe": {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS},
         "amg_matrix": ppe.matrix.copy() if held else None,
     }
 
@@ -288,12 +288,6 @@ def restore_fluid(f, state: dict, totals: bool = True):
     A = state["amg_matrix"]
     f._ppe._M, f._ppe.matrix = (ppe._amg(A, f._ppe.theta) if A is not None else None), A
     return A
-
-
-def ppe_bookkeeping(ppe) -> dict:
-    """Copies of a ``PPESolver``'s counts and row map that decide when its AMG hierarchy is
-    rebuilt (the part of :func:`fluid_state` under ``"ppe"``)."""
-    return {name: _copy(getattr(ppe, name)) for name in _PPE_FIELDS}
 
 
 def _copy(value):

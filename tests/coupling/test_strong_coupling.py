@@ -74,17 +74,3 @@ def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
 def test_bad_strong_coupling_settings(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Coupling(scheme="iqn-ils", **kwargs)
-
-
-def test_the_later_coupling_iterations_keep_the_hierarchy_the_first_one_built(monkeypatch):
-    """An AMG hierarchy that a strongly coupled step's first iteration builds for the PPE
-    serves the step's later iterations (which would each build it again from t_n's counts):
-    the hierarchies built are those the fluid reports (``amg_builds``)."""
-    from cases.dambreak_gate import build_scene
-    from mpsfsi.fluid import ppe
-
-    built, amg = [], ppe._amg
-    monkeypatch.setattr(ppe, "_amg", lambda A, theta: built.append(A.shape[0]) or amg(A, theta))
-    result = simulate(build_scene("coarse-2d", t_end=0.005), progress=False)
-    assert result.timings["coupling"]["iterations_mean"] > 2
-    assert result.timings["fluid"]["amg_builds"] == len(built) >= 2
