@@ -76,6 +76,11 @@ def moved_water(seed: int):
     return init
 
 
+def mean_passes(passes) -> float:
+    """Active-set passes per step (0 without cavitation)."""
+    return float(np.mean(passes)) if passes else 0.0
+
+
 def variant_line(seed, wall, result, passes):
     gate, coupling, fluid = result.timings["gate"], result.timings["coupling"], result.timings["fluid"]
     tries = coupling["iterations_mean"] * result.steps
@@ -83,7 +88,7 @@ def variant_line(seed, wall, result, passes):
     return (f"  seed {seed}: wall {wall:.1f} s, coupling iterations per step {coupling['iterations_mean']:.3f} "
             f"(stalled steps {coupling['stalled_steps']}, longest {coupling['iterations_max']}), gate solves "
             f"{gate['solve']:.2f} s ({newton:.2f} Newton updates per try), PPE {fluid['ppe_iterations'] / tries:.2f} "
-            f"AMG-CG iterations per try, {np.mean(passes) if passes else 0.0:.2f} active-set passes per step")
+            f"AMG-CG iterations per try, {mean_passes(passes):.2f} active-set passes per step")
 
 
 def main():
@@ -132,7 +137,7 @@ def main():
     print(f"  coupling iterations per step {coupling['iterations_mean']:.2f} (max {coupling['iterations_max']}, "
           f"stalled steps {coupling['stalled_steps']})")
     print(f"  gate Newton solves {gate['solve']:.2f} s, factorisations {gate['setup']:.2f} s, "
-          f"active-set passes per step {np.mean(passes) if passes else 0.0:.2f} (last run)")
+          f"active-set passes per step {mean_passes(passes):.2f} (last run)")
     print(f"  C_ux at the end {result.probes['C_ux'][-1] * 1e3:.4f} mm")
 
 

@@ -12,9 +12,9 @@ after, as ``amg.VCycle``), level L is solved directly: by the dense inverse of i
 matrix (``amg.dense_inverse``) up to ``amg.DENSE_MAX`` rows, else by its sparse LU
 factors. Several CSR matrices are packed as one tuple (ptr_off, ent_off, indptr, indices,
 data): matrix k has the row pointers indptr[ptr_off[k]:ptr_off[k + 1]] (counted from its
-own first entry) and the entries ent_off[k]:ent_off[k + 1] of indices and data. Vectors of every level
-(the work vectors, the coarse levels' inverse diagonals and row splits) are packed the
-same way, level k at rows row_off[k]:row_off[k + 1]. A cycle of no smoothed level is the
+own first entry) and the entries ent_off[k]:ent_off[k + 1] of indices and data. Vectors
+of every level (the work vectors, the coarse levels' inverse diagonals and row splits) are
+packed the same way, level k at rows row_off[k]:row_off[k + 1]. A cycle of no smoothed level is the
 direct solve alone: with the factors of A's diagonal, Jacobi.
 """
 from . import csr_kernels as ck

@@ -497,7 +497,8 @@ class Coupling:
         Earlier steps whose iterations IQN-ILS keeps in its least-squares fit.
     filter : float in [0, 1)
         IQN-ILS drops a difference column whose part independent of the newer ones
-        is below ``filter`` times its norm (QR filtering).
+        is below ``filter`` times its norm (QR filtering; at 0 still one that the others
+        span to round-off, ``runner.QR_FLOOR``).
     clamp_load : bool
         Load the bodies with the interface pressure clamped at zero where the fluid
         clamps its own (``MPSParams.clamp_negative_pressure``), instead of the PPE's
