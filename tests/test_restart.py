@@ -256,8 +256,9 @@ def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(rebuilt):
     f.step(1e-3)
     assert (f._list.builds > builds) == rebuilt
     first = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
+    since = f._list.builds - builds
     checkpoint.restore_fluid(f, saved, totals=False)
-    assert f._list.builds == builds
+    assert f._list.builds == builds + since + (since > 0)     # the count runs on, the restore's rebuild in it
     f.step(1e-3)
     again = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
     for a, b in ((first[0], again[0]), (first[3], again[3])):

@@ -255,9 +255,10 @@ def restore_fluid(f, state: dict, totals: bool = True):
     state : dict
         State from :func:`fluid_state`.
     totals : bool
-        Add the state's phase times and PPE iterations to the solver's
-        (``MPSSolver.timings``): a resumed run counts those of its earlier sessions,
-        while a coupling iteration that steps again from the state adds its own work.
+        Add the state's phase times and PPE iterations to the solver's and take its
+        counts of list and AMG builds (``MPSSolver.timings``): a resumed run counts those
+        of its earlier sessions, while a coupling iteration that steps again from the
+        state adds its own work, builds included (the rebuild of the lists here too).
 
     Returns
     -------
@@ -267,10 +268,10 @@ def restore_fluid(f, state: dict, totals: bool = True):
     """
     from mpsfsi.fluid import ppe
 
-    # lists built since the state was taken (and only then re-sorted arrays) are rebuilt; a
-    # coupling iteration whose step kept the lists of t_n keeps them, and the kinds' order
-    held = (state["list_positions"] is not None and f._list.builds == state["list_builds"]
-            and f._list._x_ref is not None and np.array_equal(f._list._x_ref, state["list_positions"]))
+    # lists built at other positions than the state's (and only then re-sorted arrays) are
+    # rebuilt; a coupling iteration whose step kept the lists of t_n keeps them, and the kinds' order
+    held = (state["list_positions"] is not None and f._list._x_ref is not None
+            and np.array_equal(f._list._x_ref, state["list_positions"]))
     for name, a in state["arrays"].items():
         setattr(f, name, a.copy())
     f.time, f.n_steps, f._steps_since_sort = state["time"], state["n_steps"], state["steps_since_sort"]
@@ -278,13 +279,14 @@ def restore_fluid(f, state: dict, totals: bool = True):
         f._index_kinds()
         if state["list_positions"] is not None:
             f.build_lists(state["list_positions"])
-    f._list.builds = state["list_builds"]
     if totals:
+        f._list.builds = state["list_builds"]
         for phase, seconds in state["phase_seconds"].items():
             f._phase_seconds[phase] += seconds
         f._ppe_iterations += state["ppe_iterations"]
     for name, value in state["ppe"].items():
-        setattr(f._ppe, name, _copy(value))
+        if totals or name != "builds":
+            setattr(f._ppe, name, _copy(value))
     A = state["amg_matrix"]
     f._ppe._M, f._ppe.matrix = (ppe._amg(A, f._ppe.theta) if A is not None else None), A
     return A

@@ -74,3 +74,21 @@ def test_qr_filter_drops_a_column_that_newer_ones_nearly_span():
 def test_bad_strong_coupling_settings(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Coupling(scheme="iqn-ils", **kwargs)
+
+
+def test_the_fluid_counts_the_builds_of_every_coupling_iteration(monkeypatch):
+    """Each iteration of a strongly coupled step steps the fluid again from t_n; the AMG
+    hierarchies and neighbour lists that the iterations build are all counted in
+    ``timings.fluid`` (``amg_builds``, ``list_builds``), as their time and PPE iterations are."""
+    from cases.dambreak_gate import build_scene
+    from mpsfsi.fluid import MPSSolver, ppe
+
+    built, amg = [], ppe._amg
+    monkeypatch.setattr(ppe, "_amg", lambda A, theta: built.append(A.shape[0]) or amg(A, theta))
+    lists, build = [], MPSSolver.build_lists
+    monkeypatch.setattr(MPSSolver, "build_lists", lambda self, x: lists.append(len(x)) or build(self, x))
+    result = simulate(build_scene("coarse-2d", t_end=0.005), progress=False)
+    fluid = result.timings["fluid"]
+    assert result.timings["coupling"]["iterations_mean"] > 2
+    assert fluid["amg_builds"] == len(built) > result.steps / 40         # amg_reuse = 40 steps
+    assert fluid["list_builds"] == len(lists) >= 1
