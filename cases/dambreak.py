@@ -4,7 +4,10 @@ L = 0.146 m. Observable: the surge front x/L along the floor against the
 experiment (``cases/data``, time t sqrt(2 g / L)); ``front_rms`` is the RMS
 difference of x/L (dimensionless, absolute) over the experiment's times the run
 covers, with no time shift and no tuning. The same against Martin & Moyce's
-n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``.
+n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``. ``front_speed`` (and
+``front_speed_martin_moyce``) is the front's later speed, d(x/L) / d(t sqrt(2 g / L)) over
+:data:`SPEED_WINDOW`, against that of each experiment: the two experiments' columns of the
+same aspect ratio advance at different speeds there.
 """
 from __future__ import annotations
 
@@ -94,13 +97,57 @@ def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
     return float(np.sqrt(np.mean((ours - ref[inside, 1]) ** 2)))
 
 
+SPEED_WINDOW = (1.5, 2.8)
+"""Times t sqrt(2 g / L) over which :func:`front_speed` fits the front's advance: past the
+collapse's first acceleration, before the experiment's front reaches the far wall (3.1)."""
+
+
+def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> float:
+    """Least-squares slope of x/L against t sqrt(2 g / L) over the samples within ``window``.
+
+    A measure of the front without its time origin (the release of the column: a gate
+    lifted, a membrane burst), which shifts a front in time but leaves its later speed;
+    2 for Ritter's inviscid front 2 sqrt(g 2L) on a dry bed. NaN with fewer than two
+    samples in the window (a run that ends before it).
+
+    Parameters
+    ----------
+    t_star : ndarray, shape (n,)
+        t sqrt(2 g / L).
+    x_star : ndarray, shape (n,)
+        Front position x/L.
+    window : tuple of float
+        (first, last) t sqrt(2 g / L).
+
+    Returns
+    -------
+    float
+        d(x/L) / d(t sqrt(2 g / L)).
+    """
+    inside = (t_star >= window[0]) & (t_star <= window[1]) & np.isfinite(x_star)
+    if np.count_nonzero(inside) < 2:
+        return float("nan")
+    return float(np.polyfit(t_star[inside], x_star[inside], 1)[0])
+
+
+def reference_speed(csv: str) -> float:
+    """:func:`front_speed` of a reference file's points."""
+    ref = np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
+    return front_speed(ref[:, 0], ref[:, 1])
+
+
 def metrics(result, p: dict) -> dict[str, Metric]:
-    """Front RMS against the experiments; the fastest fluid particle's speed over the samples; sizes."""
+    """Front RMS and speed against the experiments; the fastest fluid particle's speed over the
+    samples; sizes."""
     t, x = result.t, result.probes["front_x"]
     state = result.model.fluid.particles
     from mpsfsi.fluid import FLUID
 
+    speed = front_speed(t * np.sqrt(2 * G / p["L"]), x / p["L"])
     return {
+        "front_speed": Metric(speed, reference_speed("koshizuka_oka1996_exp_front_pysph.csv"), "1"),
+        "front_speed_martin_moyce": Metric(speed, reference_speed("martinmoyce1952_n2eq2_front_table2_ocellaris.csv"),
+                                           "1"),
         "front_rms": Metric(front_rms(t, x, p["L"], "koshizuka_oka1996_exp_front_pysph.csv"), None, "1"),
         "front_rms_martin_moyce": Metric(front_rms(t, x, p["L"], "martinmoyce1952_n2eq2_front_table2_ocellaris.csv"),
                                          None, "1"),
