@@ -99,7 +99,9 @@ def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
 
 SPEED_WINDOW = (1.5, 2.8)
 """Times t sqrt(2 g / L) over which :func:`front_speed` fits the front's advance: past the
-collapse's first acceleration, before the experiment's front reaches the far wall (3.1)."""
+collapse's first acceleration, before the simulated fronts reach the far wall (x = 4L at
+about 3.0). It holds four of the Koshizuka & Oka experiment's points (1.537-2.719); with its
+last one (3.096, x = 3.62 L) as well, over (1.5, 3.1), that experiment's slope is 1.08."""
 
 
 def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> float:
@@ -107,8 +109,8 @@ def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> 
 
     A measure of the front without its time origin (the release of the column: a gate
     lifted, a membrane burst), which shifts a front in time but leaves its later speed;
-    2 for Ritter's inviscid front 2 sqrt(g 2L) on a dry bed. NaN with fewer than two
-    samples in the window (a run that ends before it).
+    2 for Ritter's inviscid front 2 sqrt(g 2L) on a dry bed. NaN unless the samples span
+    the window (a run that ends before its end) and two of them lie in it.
 
     Parameters
     ----------
@@ -125,7 +127,7 @@ def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> 
         d(x/L) / d(t sqrt(2 g / L)).
     """
     inside = (t_star >= window[0]) & (t_star <= window[1]) & np.isfinite(x_star)
-    if np.count_nonzero(inside) < 2:
+    if len(t_star) == 0 or t_star.min() > window[0] or t_star.max() < window[1] or np.count_nonzero(inside) < 2:
         return float("nan")
     return float(np.polyfit(t_star[inside], x_star[inside], 1)[0])
 

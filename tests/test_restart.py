@@ -235,12 +235,14 @@ def test_cli_resume_without_checkpoint_names_the_folder(tmp_path, capsys, make):
     assert str(folder) in err and "no checkpoint" in err
 
 
-@pytest.mark.parametrize("rebuilt", [False, True])
-def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(rebuilt):
+@pytest.mark.parametrize("change", ["none", "rebuilt", "re-sorted"])
+def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(change):
     """A coupling iteration's pattern: save the fluid, step, restore, step again. Where the
-    first try rebuilt (and re-sorted) the lists, the restore rebuilds them; where it did
-    not, the restore keeps the lists it holds. Either way the second try is bitwise the
-    first, and so is the step after it."""
+    first try rebuilt the lists (in the step, after the predictor) or re-sorted the particles
+    and rebuilt them (at the step's start), the restore rebuilds them in the saved order;
+    where it did neither, the restore keeps the lists it holds. Either way the second try
+    is bitwise the first, and so is the step after it; the count of list builds takes in
+    every build."""
     from mpsfsi.fluid import MPSParams, box_tank, fluid_block
     from mpsfsi.fluid.particles import FLUID, Particles
 
@@ -250,15 +252,20 @@ def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(rebuilt):
     f = MPSSolver(parts, MPSParams(l0=l0, dim=2, resort_interval=1))
     for _ in range(3):
         f.step(1e-3)
-    if rebuilt:
-        f._v[f._kind == FLUID] += 0.2 * l0 / 1e-3       # one step moves the water past skin / 2
-    saved, builds = checkpoint.fluid_state(f), f._list.builds
+    water = f._kind == FLUID
+    if change == "rebuilt":
+        f._v[water] += 0.2 * l0 / 1e-3                  # one step moves the water past skin / 2
+    if change == "re-sorted":
+        f._x[water] += [0.3 * l0, 0.0]                  # the lists of x^n are stale: sort and build first
+    saved, builds, energy = checkpoint.fluid_state(f), f._list.builds, f.kinetic_energy()
     f.step(1e-3)
-    assert (f._list.builds > builds) == rebuilt
+    assert (f._list.builds > builds) == (change != "none")
+    assert np.array_equal(f._order, saved["arrays"]["_order"]) == (change != "re-sorted")
     first = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
     since = f._list.builds - builds
     checkpoint.restore_fluid(f, saved, totals=False)
     assert f._list.builds == builds + since + (since > 0)     # the count runs on, the restore's rebuild in it
+    assert f.kinetic_energy() == energy                       # the kinds' index of the saved order
     f.step(1e-3)
     again = f.particles, f.ppe_pressure, f.step(1e-3)["ppe_iterations"], f.particles
     for a, b in ((first[0], again[0]), (first[3], again[3])):

@@ -103,7 +103,8 @@ class MPSSolver:
         phase of :meth:`step` (``neighbours``, ``density``, ``ppe_assembly``,
         ``ppe_solve``, ``rest``), ``ppe_iterations`` (Krylov iterations), and the
         solver's counts ``list_builds`` (neighbour lists built) and ``amg_builds`` (AMG
-        hierarchies built), which a coupling iteration's return to t_n resets.
+        hierarchies built), those of every coupling iteration included (a return to t_n
+        adds the lists' rebuild, if it takes one, and resets no count).
     grad, lap : LatticeConstants
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None

@@ -244,8 +244,8 @@ def restore_fluid(f, state: dict, totals: bool = True):
     """Overwrite the dynamic state of ``f`` with ``state`` from :func:`fluid_state`.
 
     The neighbour lists are rebuilt from the positions they were built at (the
-    build is deterministic: a stable sort by cell), unless ``f`` still holds them (no
-    build since the state was taken, as in most coupling iterations), and the AMG
+    build is deterministic: a stable sort by cell), unless ``f`` still holds them (built
+    at the state's positions, in its particle order, as in most coupling iterations), and the AMG
     hierarchy from its matrix. Returns that matrix (or None).
 
     Parameters
@@ -271,7 +271,8 @@ def restore_fluid(f, state: dict, totals: bool = True):
     # lists built at other positions than the state's (and only then re-sorted arrays) are
     # rebuilt; a coupling iteration whose step kept the lists of t_n keeps them, and the kinds' order
     held = (state["list_positions"] is not None and f._list._x_ref is not None
-            and np.array_equal(f._list._x_ref, state["list_positions"]))
+            and np.array_equal(f._list._x_ref, state["list_positions"])
+            and np.array_equal(f._order, state["arrays"]["_order"]))
     for name, a in state["arrays"].items():
         setattr(f, name, a.copy())
     f.time, f.n_steps, f._steps_since_sort = state["time"], state["n_steps"], state["steps_since_sort"]
