@@ -22,7 +22,8 @@ class Metric:
     Parameters
     ----------
     value : float
-        The measured value, in ``unit``.
+        The measured value, in ``unit``; NaN where the run did not measure it (a window
+        it does not reach).
     reference : float or None
         The reference value, in ``unit``, or None without a reference.
     unit : str
@@ -35,8 +36,9 @@ class Metric:
 
     @property
     def rel_error(self) -> float | None:
-        """(value - reference) / reference (the paper's epsilon), or None without a reference."""
-        if self.reference is None or self.reference == 0:
+        """(value - reference) / reference (the paper's epsilon), or None without a reference
+        or a measured value."""
+        if self.reference is None or self.reference == 0 or not math.isfinite(self.value):
             return None
         return (self.value - self.reference) / self.reference
 

@@ -8,6 +8,7 @@ in DIR from its latest checkpoint, with the case and parameters stored there
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -136,7 +137,8 @@ def cmd_run(args) -> int:
     print(f"{name} [{preset}]  {result.sizes}  wall {result.wall_time:.2f} s  -> {out}")
     for key, m in metrics.items():
         err = f"  ({100 * m.rel_error:+.3f} % vs {m.reference:.6g})" if m.rel_error is not None else ""
-        print(f"  {key:34s} {m.value:.6g} {m.unit}{err}")
+        value = f"{m.value:.6g} {m.unit}" if math.isfinite(m.value) else "not measured (NaN)"
+        print(f"  {key:34s} {value}{err}")
     return 0
 
 

@@ -4,6 +4,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from cases import dambreak
+from mpsfsi.case import Metric
 from mpsfsi.fluid.particles import FLUID, Particles
 
 
@@ -16,6 +17,7 @@ def test_the_front_speed_is_the_slope_over_the_window_alone():
     assert abs(dambreak.front_speed(t, x) - 1.3) <= 1e-12
     for end in (dambreak.SPEED_WINDOW[0], 2.0):
         assert np.isnan(dambreak.front_speed(t[t < end], x[t < end]))
+    assert Metric(float("nan"), 0.942, "1").rel_error is None        # not measured: no error against the reference
 
 
 def test_a_run_whose_front_follows_the_experiment_has_its_rms_and_speed():
