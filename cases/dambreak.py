@@ -101,7 +101,7 @@ SPEED_WINDOW = (1.5, 2.8)
 """Times t sqrt(2 g / L) over which :func:`front_speed` fits the front's advance: past the
 collapse's first acceleration, before the simulated fronts reach the far wall (x = 4L at
 about 3.0). It holds four of the Koshizuka & Oka experiment's points (1.537-2.719); with its
-last one (3.096, x = 3.62 L) as well, over (1.5, 3.1), that experiment's slope is 1.08."""
+last one (3.096, x = 3.62 L) as well, over (1.5, 3.096), that experiment's slope is 1.08."""
 
 
 def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> float:
