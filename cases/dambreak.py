@@ -88,9 +88,14 @@ def build_scene(preset: str = "coarse", **overrides) -> Scene:
     return scene(resolve_params(PRESETS, preset, overrides)[1])
 
 
+def reference(csv: str) -> np.ndarray:
+    """A reference file of ``cases/data`` as (t sqrt(2 g / L), x / L) rows, shape (n, 2)."""
+    return np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
+
+
 def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
     """RMS of x/L against a reference file over its times within the run (time t sqrt(2 g / L))."""
-    ref = np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
+    ref = reference(csv)
     t_star = t * np.sqrt(2 * G / L)
     inside = (ref[:, 0] > 0) & (ref[:, 0] <= t_star[-1])
     ours = np.interp(ref[inside, 0], t_star, x / L)
@@ -134,7 +139,7 @@ def front_speed(t_star: np.ndarray, x_star: np.ndarray, window=SPEED_WINDOW) -> 
 
 def reference_speed(csv: str) -> float:
     """:func:`front_speed` of a reference file's points."""
-    ref = np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
+    ref = reference(csv)
     return front_speed(ref[:, 0], ref[:, 1])
 
 
@@ -166,8 +171,8 @@ def plot(result, p: dict, path) -> None:
 
     L = p["L"]
     ts = result.t * np.sqrt(2 * G / L)
-    ko = np.loadtxt(DATA / "koshizuka_oka1996_exp_front_pysph.csv", delimiter=",", skiprows=1)
-    mm = np.loadtxt(DATA / "martinmoyce1952_n2eq2_front_table2_ocellaris.csv", delimiter=",", skiprows=1)
+    ko = reference("koshizuka_oka1996_exp_front_pysph.csv")
+    mm = reference("martinmoyce1952_n2eq2_front_table2_ocellaris.csv")
     compare(path, f"dambreak ({p['dim']}D, l0 = L/{L / p['l0']:.0f})", [dict(
         xlabel="t sqrt(2 g / L)", ylabel="x / L",
         curves=[("mpsfsi", ts, result.probes["front_x"] / L, "-"), ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"),

@@ -26,7 +26,7 @@ def test_a_run_whose_front_follows_the_experiment_has_its_rms_and_speed():
     Martin & Moyce's column of the same aspect ratio the same speed against theirs, the experiment
     advancing more slowly than Martin & Moyce's column."""
     L = 0.146
-    ref = np.loadtxt(dambreak.DATA / "koshizuka_oka1996_exp_front_pysph.csv", delimiter=",", skiprows=1)
+    ref = dambreak.reference("koshizuka_oka1996_exp_front_pysph.csv")
     t = ref[:, 0] / np.sqrt(2 * dambreak.G / L)
     fluid = Particles(np.zeros((3, 2)), np.full(3, FLUID))
     result = SimpleNamespace(t=t, probes={"front_x": ref[:, 1] * L, "fluid_max_speed": np.ones(len(t))}, steps=len(t),
