@@ -16,7 +16,9 @@ Accuracy (``--accuracy 20 40``): the experiment's column, L = 0.146 m, 2L high, 
 every step and prints the case's ``front_rms`` (``cases.dambreak.front_rms``: the RMS
 of x / L against ``koshizuka_oka1996_exp_front_pysph.csv`` at the experiment's times,
 no time shift), its ``front_speed`` (the slope of x / L against t sqrt(2 g / L) over
-``cases.dambreak.SPEED_WINDOW``), the fastest fluid particle over the steps and the wall time. With
+``cases.dambreak.SPEED_WINDOW``), the residual column's height at the back wall against
+Martin & Moyce's (``cases.dambreak.height_rms``, RMS of h / (2L)), the fastest fluid particle
+over the steps and the wall time. With
 ``--seeds K`` each N runs K round-off variants: seed 0 from the lattice, seed k > 0
 with the fluid particles moved by 1e-9 l0 (normal, seed k). The flow amplifies such
 differences (a run's front RMS moves by about 0.01 with the pressure solve's
@@ -46,8 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.dambreak import FLUID, G, front_rms, front_speed
-from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe, surge_front
+from cases.dambreak import FLUID, G, front_rms, front_speed, height_rms
+from mpsfsi.fluid import MPSParams, MPSSolver, Particles, box_tank, fluid_block, ppe, surge_front, water_height
 from mpsfsi.fluid.particles import FLUID as FLUID_KIND
 
 EXPERIMENT = str(Path(__file__).parents[1] / "cases" / "data" / "koshizuka_oka1996_exp_front_pysph.csv")
@@ -109,17 +111,19 @@ def accuracy(args):
     L = 0.146
     t_end = np.loadtxt(args.experiment, delimiter=",", skiprows=1)[-1, 0] / math.sqrt(2 * G / L)
     print(f"{'L/l0':>5} {'seed':>4} {'fluid':>6} {'steps':>6} {'wall (s)':>9} {'RMS x/L':>8} {'speed':>6} "
-          f"{'fastest (m/s)':>14}")
+          f"{'RMS h/2L':>8} {'fastest (m/s)':>14}")
     for n in args.accuracy:
         l0 = L / n
-        rms, speeds, fastest = [], [], []
+        rms, speeds, heights, fastest = [], [], [], []
         for seed in range(args.seeds):
             solver = dam_break(L, l0, args.courant, parse_overrides(args.set), seed)
-            t, x, top = [0.0], [surge_front(solver.particles, l0)], [0.0]
+            t, x, h, top = [0.0], [surge_front(solver.particles, l0)], [water_height(solver.particles, 0.0, l0)], [0.0]
 
             def record(s, info):
+                state = s.particles
                 t.append(s.time)
-                x.append(surge_front(s.particles, l0))
+                x.append(surge_front(state, l0))
+                h.append(water_height(state, 0.0, l0))
                 top.append(s.max_speed())
 
             t0 = time.perf_counter()
@@ -127,12 +131,14 @@ def accuracy(args):
             wall = time.perf_counter() - t0
             rms.append(front_rms(np.array(t), np.array(x), L, Path(args.experiment).name))
             speeds.append(front_speed(np.array(t) * math.sqrt(2 * G / L), np.array(x) / L))
+            heights.append(height_rms(np.array(t), np.array(h), L))
             fastest.append(max(top))
             print(f"{n:>5} {seed:>4} {solver.particles.count(0):>6} {solver.n_steps:>6} {wall:>9.1f} "
-                  f"{rms[-1]:>8.3f} {speeds[-1]:>6.3f} {fastest[-1]:>14.2f}")
+                  f"{rms[-1]:>8.3f} {speeds[-1]:>6.3f} {heights[-1]:>8.3f} {fastest[-1]:>14.2f}")
         if args.seeds > 1:
             print(f"{n:>5}  all: front RMS mean {np.mean(rms):.3f}, standard deviation {np.std(rms, ddof=1):.3f}; "
                   f"front speed mean {np.mean(speeds):.3f}, standard deviation {np.std(speeds, ddof=1):.3f}; "
+                  f"column height RMS mean {np.mean(heights):.3f}, standard deviation {np.std(heights, ddof=1):.3f}; "
                   f"fastest particle median {np.median(fastest):.2f} m/s, largest {max(fastest):.2f} m/s")
 
 

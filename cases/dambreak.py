@@ -7,7 +7,10 @@ covers, with no time shift and no tuning. The same against Martin & Moyce's
 n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``. ``front_speed`` (and
 ``front_speed_martin_moyce``) is the front's later speed, d(x/L) / d(t sqrt(2 g / L)) over
 :data:`SPEED_WINDOW`, against that of each experiment: the two experiments' columns of the
-same aspect ratio advance at different speeds there.
+same aspect ratio advance at different speeds there. ``height_rms_martin_moyce`` is the
+RMS difference of the residual column's height h / (2L) at the back wall (``HeightProbe``
+at x = 0) against Martin & Moyce's Table 6 (time t sqrt(g / L)): the collapse behind the
+front, which no other experiment of the folder measures.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ import numpy as np
 
 from mpsfsi.case import Metric, resolve_params
 from mpsfsi.fluid.params import MPSParams
-from mpsfsi.scene import FluidBlock, FrontProbe, Fluid, Scene, Tank
+from mpsfsi.scene import FluidBlock, FrontProbe, Fluid, HeightProbe, Scene, Tank
 
 DATA = Path(__file__).parent / "data"
 G = 9.81
@@ -79,7 +82,9 @@ def scene(p: dict) -> Scene:
     params = MPSParams(l0=l0, dim=dim, **{name: p[name] for name in FLUID})
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
     fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank, headroom=p["headroom"])
-    return Scene(fluid=fluid, probes=(FrontProbe("front"),), dt=p["dt_max"], t_end=p["t_end"],
+    back_wall = (0.0, 0.5 * width)[:dim - 1]
+    return Scene(fluid=fluid, probes=(FrontProbe("front"), HeightProbe("column", back_wall)), dt=p["dt_max"],
+                 t_end=p["t_end"],
                  output_interval=0.005, frame_interval=0.02)
 
 
@@ -89,17 +94,33 @@ def build_scene(preset: str = "coarse", **overrides) -> Scene:
 
 
 def reference(csv: str) -> np.ndarray:
-    """A reference file of ``cases/data`` as (t sqrt(2 g / L), x / L) rows, shape (n, 2)."""
+    """A reference file of ``cases/data`` as (dimensionless time, value) rows, shape (n, 2)."""
     return np.loadtxt(DATA / csv, delimiter=",", skiprows=1)
 
 
-def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
-    """RMS of x/L against a reference file over its times within the run (time t sqrt(2 g / L))."""
+def reference_rms(t_star: np.ndarray, y: np.ndarray, csv: str) -> float:
+    """RMS difference of a run's y (interpolated in time) from a reference file's values at its
+    times t_star > 0 within the run (dimensionless times of the file's kind; no time shift)."""
     ref = reference(csv)
-    t_star = t * np.sqrt(2 * G / L)
     inside = (ref[:, 0] > 0) & (ref[:, 0] <= t_star[-1])
-    ours = np.interp(ref[inside, 0], t_star, x / L)
+    ours = np.interp(ref[inside, 0], t_star, y)
     return float(np.sqrt(np.mean((ours - ref[inside, 1]) ** 2)))
+
+
+def front_rms(t: np.ndarray, x: np.ndarray, L: float, csv: str) -> float:
+    """RMS of x/L (x, m) against a reference file of the front over its times t sqrt(2 g / L)
+    within the run (t, s)."""
+    return reference_rms(t * np.sqrt(2 * G / L), x / L, csv)
+
+
+HEIGHT = "martinmoyce1952_n2eq2_height_table6_ocellaris.csv"
+"""Martin & Moyce's residual column height h / (2L) at the back wall against t sqrt(g / L)."""
+
+
+def height_rms(t: np.ndarray, h: np.ndarray, L: float) -> float:
+    """RMS of the residual column's height h / (2L) (h, m) against :data:`HEIGHT` over its times
+    t sqrt(g / L) within the run (t, s)."""
+    return reference_rms(t * np.sqrt(G / L), h / (2 * L), HEIGHT)
 
 
 SPEED_WINDOW = (1.5, 2.8)
@@ -144,7 +165,8 @@ def reference_speed(csv: str) -> float:
 
 
 def metrics(result, p: dict) -> dict[str, Metric]:
-    """Front RMS and speed against the experiments; the fastest fluid particle's speed over the
+    """Front RMS and speed against the experiments; the residual column's height against Martin &
+    Moyce's; the fastest fluid particle's speed over the
     samples; sizes."""
     t, x = result.t, result.probes["front_x"]
     state = result.model.fluid.particles
@@ -159,6 +181,7 @@ def metrics(result, p: dict) -> dict[str, Metric]:
         "front_rms_martin_moyce": Metric(front_rms(t, x, p["L"], "martinmoyce1952_n2eq2_front_table2_ocellaris.csv"),
                                          None, "1"),
         "front_rms_original_mps": Metric(front_rms(t, x, p["L"], "koshizuka_oka1996_mps_front_pysph.csv"), None, "1"),
+        "height_rms_martin_moyce": Metric(height_rms(t, result.probes["column_h"], p["L"]), None, "1"),
         "peak_speed": Metric(float(np.max(result.probes["fluid_max_speed"])), None, "m/s"),
         "n_particles": Metric(int(np.count_nonzero(state.kind == FLUID)), None, "1"),
         "steps": Metric(result.steps, None, "1"),
@@ -166,14 +189,17 @@ def metrics(result, p: dict) -> dict[str, Metric]:
 
 
 def plot(result, p: dict, path) -> None:
-    """Surge front x/L against the experiments (no time shift)."""
+    """Surge front x/L and residual column height h / (2L) against the experiments (no time shift)."""
     from mpsfsi.plots import compare
 
     L = p["L"]
-    ts = result.t * np.sqrt(2 * G / L)
     ko = reference("koshizuka_oka1996_exp_front_pysph.csv")
     mm = reference("martinmoyce1952_n2eq2_front_table2_ocellaris.csv")
-    compare(path, f"dambreak ({p['dim']}D, l0 = L/{L / p['l0']:.0f})", [dict(
-        xlabel="t sqrt(2 g / L)", ylabel="x / L",
-        curves=[("mpsfsi", ts, result.probes["front_x"] / L, "-"), ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"),
-                ("Martin & Moyce n^2 = 2", mm[:, 0], mm[:, 1], "s")])])
+    mm_h = reference(HEIGHT)
+    compare(path, f"dambreak ({p['dim']}D, l0 = L/{L / p['l0']:.0f})", [
+        dict(xlabel="t sqrt(2 g / L)", ylabel="x / L",
+             curves=[("mpsfsi", result.t * np.sqrt(2 * G / L), result.probes["front_x"] / L, "-"),
+                     ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"), ("Martin & Moyce n^2 = 2", mm[:, 0], mm[:, 1], "s")]),
+        dict(xlabel="t sqrt(g / L)", ylabel="h / (2 L) at the back wall",
+             curves=[("mpsfsi", result.t * np.sqrt(G / L), result.probes["column_h"] / (2 * L), "-"),
+                     ("Martin & Moyce n^2 = 2", mm_h[:, 0], mm_h[:, 1], "s")])])

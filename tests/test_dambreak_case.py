@@ -29,7 +29,8 @@ def test_a_run_whose_front_follows_the_experiment_has_its_rms_and_speed():
     ref = dambreak.reference("koshizuka_oka1996_exp_front_pysph.csv")
     t = ref[:, 0] / np.sqrt(2 * dambreak.G / L)
     fluid = Particles(np.zeros((3, 2)), np.full(3, FLUID))
-    result = SimpleNamespace(t=t, probes={"front_x": ref[:, 1] * L, "fluid_max_speed": np.ones(len(t))}, steps=len(t),
+    result = SimpleNamespace(t=t, probes={"front_x": ref[:, 1] * L, "column_h": 2 * L * np.ones(len(t)),
+                                          "fluid_max_speed": np.ones(len(t))}, steps=len(t),
                              model=SimpleNamespace(fluid=SimpleNamespace(particles=fluid)))
     m = dambreak.metrics(result, {"L": L})
     assert m["front_rms"].value <= 1e-12
@@ -38,3 +39,25 @@ def test_a_run_whose_front_follows_the_experiment_has_its_rms_and_speed():
     assert abs(m["front_speed_martin_moyce"].value - m["front_speed"].reference) <= 1e-12
     assert m["front_speed_martin_moyce"].reference == mm and m["front_speed"].value < 0.8 * mm
     assert m["n_particles"].value == 3
+
+
+def test_the_column_height_is_compared_in_martin_and_moyces_time():
+    """A column whose height h / (2L) falls linearly, 1 - 0.2 t sqrt(g / L), sampled in seconds at
+    times of its own, is compared with Martin & Moyce's Table 6 at the table's times within the
+    run, read in t sqrt(g / L) (the front's files use t sqrt(2 g / L)): the RMS is that of the line
+    against the table; a run through the table's points has RMS 0."""
+    L = 0.146
+    table = dambreak.reference(dambreak.HEIGHT)
+    t = np.linspace(0.0, 0.3, 61)
+    t_star = t * np.sqrt(dambreak.G / L)
+    covered = table[table[:, 0] <= t_star[-1]]
+    expected = np.sqrt(np.mean((1 - 0.2 * covered[:, 0] - covered[:, 1]) ** 2))
+    assert len(covered) == 11
+    assert abs(dambreak.height_rms(t, 2 * L * (1 - 0.2 * t_star), L) - expected) <= 1e-12
+    through = table[:, 0] / np.sqrt(dambreak.G / L)
+    assert dambreak.height_rms(through, 2 * L * table[:, 1], L) <= 1e-12
+    result = SimpleNamespace(t=t, probes={"front_x": np.full(len(t), L), "column_h": 2 * L * (1 - 0.2 * t_star),
+                                          "fluid_max_speed": np.ones(len(t))}, steps=len(t),
+                             model=SimpleNamespace(fluid=SimpleNamespace(particles=Particles(np.zeros((1, 2)),
+                                                                                             np.full(1, FLUID)))))
+    assert abs(dambreak.metrics(result, {"L": L})["height_rms_martin_moyce"].value - expected) <= 1e-12
