@@ -35,8 +35,10 @@ PRESETS = {
     "medium": dict(_BASE, l0=0.146 / 40),
     "fine": dict(_BASE, l0=0.146 / 80),
     "coarse-3d": dict(_BASE, dim=3, l0=0.146 / 15),
+    "medium-3d": dict(_BASE, dim=3, l0=0.146 / 30),
 }
-"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/15 (9.7 mm), L/2 wide.
+"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/15 (9.7 mm), L/2 wide; ``medium-3d``: 3D at
+L/30 (4.9 mm), 27,000 fluid particles (111,078 with the tank's), about 4 minutes on 2 threads.
 
 The presets use the Laplacian radius 3.1 l0 and the p_j - p_min gradient: with the
 paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surface at
