@@ -22,8 +22,11 @@ Newton updates per try, the PPE's AMG-CG iterations per try and the active set's
 (PPE solves) per step where it is sought (the first try of a step; the later ones keep
 its rows).
 
+``--set KEY=VALUE`` replaces a parameter of the case (as ``mpsfsi run --set``), e.g.
+``--set missing_neighbours=omitted``.
+
     python benchmarks/gate_2d.py [--t-end 0.03] [--repeat 3] [--full-newton] [--threaded-blas]
-                                 [--cold-start] [--seeds K]
+                                 [--cold-start] [--seeds K] [--set KEY=VALUE ...]
 """
 import argparse
 import contextlib
@@ -34,6 +37,7 @@ import numpy as np
 
 from cases.dambreak_gate import build_scene
 from mpsfsi import runner, simulate
+from mpsfsi.case import parse_value
 from mpsfsi.fluid import ppe
 from mpsfsi.fluid.particles import FLUID
 from mpsfsi.fluid.solver import MPSSolver
@@ -99,7 +103,9 @@ def main():
     ap.add_argument("--threaded-blas", action="store_true")
     ap.add_argument("--cold-start", action="store_true")
     ap.add_argument("--seeds", type=int, default=0, help="round-off variants, one run each (0: --repeat runs)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case parameter")
     args = ap.parse_args()
+    sets = {key: parse_value(value) for key, _, value in (item.partition("=") for item in args.set)}
     if args.cold_start:
         cold_starts()
     if args.full_newton:
@@ -111,15 +117,16 @@ def main():
         nonlinear.newton = full
     if args.threaded_blas:
         runner._blas_threads = lambda model: contextlib.nullcontext()
-    simulate(build_scene("coarse-2d", t_end=0.003), progress=False)  # compile, not timed
+    simulate(build_scene("coarse-2d", **{**sets, "t_end": 0.003}), progress=False)  # compile, not timed
     passes = count_passes()
     if args.seeds:
-        print(f"gate 2D coarse to t = {args.t_end} s, {args.seeds} round-off variants (cold starts: {args.cold_start})")
+        print(f"gate 2D coarse to t = {args.t_end} s, {args.seeds} round-off variants (cold starts: {args.cold_start}"
+              f"{''.join(f', {item}' for item in args.set)})")
         for seed in range(args.seeds):
             init = moved_water(seed) if seed else MPSSolver.__init__
             passes.clear()
             t0 = time.perf_counter()
-            result = simulate(build_scene("coarse-2d", t_end=args.t_end), progress=False)
+            result = simulate(build_scene("coarse-2d", **{**sets, "t_end": args.t_end}), progress=False)
             MPSSolver.__init__ = init
             print(variant_line(seed, time.perf_counter() - t0, result, passes), flush=True)
         return
@@ -127,7 +134,7 @@ def main():
     for _ in range(args.repeat):
         passes.clear()
         t0 = time.perf_counter()
-        result = simulate(build_scene("coarse-2d", t_end=args.t_end), progress=False)
+        result = simulate(build_scene("coarse-2d", **{**sets, "t_end": args.t_end}), progress=False)
         walls.append(time.perf_counter() - t0)
     gate, coupling = result.timings["gate"], result.timings["coupling"]
     print(f"gate 2D coarse, {result.steps} steps to t = {args.t_end} s "
