@@ -22,8 +22,8 @@ Newton updates per try, the PPE's AMG-CG iterations per try and the active set's
 (PPE solves) per step where it is sought (the first try of a step; the later ones keep
 its rows).
 
-``--set KEY=VALUE`` replaces a parameter of the case (as ``mpsfsi run --set``), e.g.
-``--set missing_neighbours=omitted``.
+``--set KEY=VALUE`` replaces a parameter of the case (as ``mpsfsi run --set``; the run's end
+is ``--t-end``), e.g. ``--set missing_neighbours=air``.
 
     python benchmarks/gate_2d.py [--t-end 0.03] [--repeat 3] [--full-newton] [--threaded-blas]
                                  [--cold-start] [--seeds K] [--set KEY=VALUE ...]
@@ -106,6 +106,11 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a case parameter")
     args = ap.parse_args()
     sets = {key: parse_value(value) for key, _, value in (item.partition("=") for item in args.set)}
+    if "t_end" in sets:
+        ap.error("--set t_end: use --t-end")
+
+    def gate(t_end):
+        return build_scene("coarse-2d", **{**sets, "t_end": t_end})
     if args.cold_start:
         cold_starts()
     if args.full_newton:
@@ -117,7 +122,7 @@ def main():
         nonlinear.newton = full
     if args.threaded_blas:
         runner._blas_threads = lambda model: contextlib.nullcontext()
-    simulate(build_scene("coarse-2d", **{**sets, "t_end": 0.003}), progress=False)  # compile, not timed
+    simulate(gate(0.003), progress=False)  # compile, not timed
     passes = count_passes()
     if args.seeds:
         print(f"gate 2D coarse to t = {args.t_end} s, {args.seeds} round-off variants (cold starts: {args.cold_start}"
@@ -126,7 +131,7 @@ def main():
             init = moved_water(seed) if seed else MPSSolver.__init__
             passes.clear()
             t0 = time.perf_counter()
-            result = simulate(build_scene("coarse-2d", **{**sets, "t_end": args.t_end}), progress=False)
+            result = simulate(gate(args.t_end), progress=False)
             MPSSolver.__init__ = init
             print(variant_line(seed, time.perf_counter() - t0, result, passes), flush=True)
         return
@@ -134,11 +139,12 @@ def main():
     for _ in range(args.repeat):
         passes.clear()
         t0 = time.perf_counter()
-        result = simulate(build_scene("coarse-2d", **{**sets, "t_end": args.t_end}), progress=False)
+        result = simulate(gate(args.t_end), progress=False)
         walls.append(time.perf_counter() - t0)
     gate, coupling = result.timings["gate"], result.timings["coupling"]
     print(f"gate 2D coarse, {result.steps} steps to t = {args.t_end} s "
-          f"(full Newton: {args.full_newton}, threaded BLAS: {args.threaded_blas})")
+          f"(full Newton: {args.full_newton}, threaded BLAS: {args.threaded_blas}"
+          f"{''.join(f', {item}' for item in args.set)})")
     print(f"  wall median {statistics.median(walls):.2f} s over {args.repeat} runs "
           f"({', '.join(f'{w:.2f}' for w in walls)})")
     print(f"  coupling iterations per step {coupling['iterations_mean']:.2f} (max {coupling['iterations_max']}, "

@@ -9,7 +9,7 @@ n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``. ``front_speed`
 :data:`SPEED_WINDOW`, against that of each experiment: the two experiments' columns of the
 same aspect ratio advance at different speeds there. ``height_rms_martin_moyce`` is the
 RMS difference of the residual column's height h / (2L) at the back wall (``HeightProbe``
-at x = 0) against Martin & Moyce's Table 6 (time t sqrt(g / L)): the collapse behind the
+on the line x = 0, in 3D at z = W/2) against Martin & Moyce's Table 6 (time t sqrt(g / L)): the collapse behind the
 front, which no other experiment of the folder measures.
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ DATA = Path(__file__).parent / "data"
 G = 9.81
 
 FLUID = dict(courant=0.2, dt_max=1e-3, ppe_solver="amg", ppe_tol=1e-8, re_lap=3.1, gradient="pmin",
-             wall_pressure="ppe", shifting=1e-3, wall_friction="viscous", missing_neighbours="air")
+             wall_pressure="ppe", shifting=1e-3, wall_friction="viscous", missing_neighbours="air",
+             collision_distance=0.85)
 """The ``MPSParams`` fields of every preset (see :data:`PRESETS`); ``benchmarks/dambreak_2d.py``
 times the same fluid."""
 _BASE = dict(dim=2, L=0.146, l0=0.146 / 20, width=0.146 / 2, t_end=0.3, headroom=3 * 0.146, **FLUID)
@@ -37,8 +38,9 @@ PRESETS = {
     "coarse-3d": dict(_BASE, dim=3, l0=0.146 / 15),
     "medium-3d": dict(_BASE, dim=3, l0=0.146 / 30),
 }
-"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/15 (9.7 mm), L/2 wide; ``medium-3d``: 3D at
-L/30 (4.9 mm), 27,000 fluid particles (111,078 with the tank's), about 4 minutes on 2 threads.
+"""2D at L/20, L/40, L/80; ``coarse-3d``: 3D at L/15 (9.7 mm), 7 l0 = 0.068 m wide (L/2 rounded
+to the lattice); ``medium-3d``: 3D at L/30 (4.9 mm), 15 l0 = L/2 wide, 27,000 fluid particles
+(111,078 with the tank's), about 4 minutes on 2 threads.
 
 The presets use the Laplacian radius 3.1 l0 and the p_j - p_min gradient: with the
 paper's 4.01 l0 and Eq 4 as printed, the 2D column blows up near the free surface at
@@ -64,6 +66,17 @@ hydrostatic tank). Over five round-off variants each (``--accuracy 20 40 --seeds
 and 0.314 +- 0.002 at L/40 with it, against 0.296 +- 0.001 and 0.335 +- 0.001 without,
 and the fastest particle at most 2.61 / 4.61 m/s against 3.93 / 9.41 m/s; at L/80, three
 variants: 0.349 +- 0.007 (fastest at most 5.31 m/s).
+
+Two fluid particles collide from 0.85 l0 apart (``MPSParams.collision_distance``, whose
+default is 0.5 l0): below 1, so that water on the lattice is not touched, and
+fewer single particles pressed together are kicked as the front meets the far wall. Over
+the round-off variants (``--accuracy 20 40 --seeds 5``, ``--accuracy 80 --seeds
+3``, ``--set collision_distance=0.5`` for the former) the fastest particle reaches at most
+2.47 / 4.35 / 4.39 m/s at L/20 / L/40 / L/80 against 2.61 / 4.59 / 6.50 m/s, the front RMS
+is 0.256 / 0.310 / 0.329 +- 0.000 against 0.264 / 0.314 / 0.350 (+- 0.000 / 0.002 / 0.004)
+and the column height RMS 0.027 / 0.020 / 0.016 against 0.031 / 0.024 / 0.022, in 439 / 891-893
+/ 1,794-1,806 steps against 446 / 911-918 / 1,887-1,909. The presets, whose steps end at
+0.3 s, still reach 5.22 m/s at L/80 (at 0.265 s; 5.29 m/s at 0.270 s with 0.5 l0).
 
 They run to t = 0.3 s, past the experiment's last time (t sqrt(2 g / L) = 3.096, 0.267 s,
 as the front reaches the far wall). After it the water runs up that wall, where there is
@@ -102,9 +115,12 @@ def reference(csv: str) -> np.ndarray:
 
 def reference_rms(t_star: np.ndarray, y: np.ndarray, csv: str) -> float:
     """RMS difference of a run's y (interpolated in time) from a reference file's values at its
-    times t_star > 0 within the run (dimensionless times of the file's kind; no time shift)."""
+    times t_star > 0 within the run (dimensionless times of the file's kind; no time shift);
+    NaN for a run that ends before the file's first such time."""
     ref = reference(csv)
     inside = (ref[:, 0] > 0) & (ref[:, 0] <= t_star[-1])
+    if not inside.any():
+        return float("nan")
     ours = np.interp(ref[inside, 0], t_star, y)
     return float(np.sqrt(np.mean((ours - ref[inside, 1]) ** 2)))
 

@@ -45,7 +45,8 @@ def test_the_column_height_is_compared_in_martin_and_moyces_time():
     """A column whose height h / (2L) falls linearly, 1 - 0.2 t sqrt(g / L), sampled in seconds at
     times of its own, is compared with Martin & Moyce's Table 6 at the table's times within the
     run, read in t sqrt(g / L) (the front's files use t sqrt(2 g / L)): the RMS is that of the line
-    against the table; a run through the table's points has RMS 0."""
+    against the table; a run through the table's points has RMS 0; a run that ends at one of the
+    table's times is compared there too, one that ends before the first is not measured (NaN)."""
     L = 0.146
     table = dambreak.reference(dambreak.HEIGHT)
     t = np.linspace(0.0, 0.3, 61)
@@ -61,3 +62,10 @@ def test_the_column_height_is_compared_in_martin_and_moyces_time():
                              model=SimpleNamespace(fluid=SimpleNamespace(particles=Particles(np.zeros((1, 2)),
                                                                                              np.full(1, FLUID)))))
     assert abs(dambreak.metrics(result, {"L": L})["height_rms_martin_moyce"].value - expected) <= 1e-12
+    ends_at_a_table_time = t_star <= table[3, 0]
+    t_end = table[3, 0] / np.sqrt(dambreak.G / L)
+    short = np.append(t[ends_at_a_table_time], t_end)
+    line = 2 * L * (1 - 0.2 * short * np.sqrt(dambreak.G / L))
+    four = np.sqrt(np.mean((1 - 0.2 * table[:4, 0] - table[:4, 1]) ** 2))
+    assert abs(dambreak.height_rms(short, line, L) - four) <= 1e-12      # the table time at the run's end counts
+    assert np.isnan(dambreak.height_rms(t[:3], 2 * L * np.ones(3), L))    # ends before the table's first time
