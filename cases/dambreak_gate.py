@@ -39,6 +39,7 @@ _BASE = dict(dim=3, l0=0.005, dt=1e-4, t_end=0.4, k=1, mode="fluid-substeps", sc
              element="HexS2", nx=1, ny=16, nz=4, kinematics="nonlinear", beta2=1e-5,
              rho_water=1000.0, nu_water=1e-6, courant=0.2, re_lap=3.1, gradient="pmin", gamma=0.01,
              wall_source="none", clamp_load=False, cavitation=True, freeze=True, missing_neighbours="omitted",
+             collision_distance=0.5,
              output_interval=0.002, frame_interval=0.02, layout="full", settle=0.0, settle_damping=0.01)
 PRESETS = {
     "coarse-2d": dict(_BASE, dim=2),
@@ -63,10 +64,10 @@ hold tension (``cavitation``: where it separates from the free end, the gate fee
 suction and the water no pull; with the clamped pressure instead, the suction grew as
 1 / dt), the wall rows of the PPE have no source (``wall_source = 'none'``), and the
 PPE's discrete decisions are frozen over a step's coupling iterations (``freeze``).
-``missing_neighbours`` is ``MPSParams.missing_neighbours``; the dam break's air at p = 0
-('air') made the 2D coarse gate 1.7x faster but stopped the medium 2D gate on the CFL limit
-at t = 0.203 s and lost a splash of the 3D one at 0.397 s (README, "Coupling schemes"), so
-the gates keep 'omitted'.
+``missing_neighbours`` and ``collision_distance`` are ``MPSParams``'; the dam break's
+('air', 0.85 l0) made the 2D coarse gate 1.7x faster and the medium 2D one 2x, with fewer
+stalled steps, but the 3D gate lost a splash over its side wall at t = 0.36 s (0.397 s with
+the air alone; README, "Coupling schemes"), so the gates keep 'omitted' and 0.5 l0.
 
 ``beta2 = 1e-5`` s is stiffness-proportional Rayleigh damping, damping ratio
 beta2 omega / 2: 3.3e-4 for the gate's first bending mode (omega_1 = 1.875^2
@@ -119,7 +120,7 @@ def scene(p: dict) -> Scene:
     params = MPSParams(l0=l0, dim=dim, rho=p["rho_water"], nu=p["nu_water"], courant=p["courant"],
                        dt_max=p["dt"], re_lap=p["re_lap"], gradient=p["gradient"], gamma=p["gamma"],
                        wall_source=p["wall_source"], cavitation=p["cavitation"],
-                       missing_neighbours=p["missing_neighbours"])
+                       missing_neighbours=p["missing_neighbours"], collision_distance=p["collision_distance"])
     tank = Tank(lo, (p["tank_length"], p["tank_height"], W)[:dim])
     x0 = p["water_length"]
     top = p["gap"] + p["gate_length"]
