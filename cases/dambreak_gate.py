@@ -64,7 +64,7 @@ hold tension (``cavitation``: where it separates from the free end, the gate fee
 suction and the water no pull; with the clamped pressure instead, the suction grew as
 1 / dt), the wall rows of the PPE have no source (``wall_source = 'none'``), and the
 PPE's discrete decisions are frozen over a step's coupling iterations (``freeze``).
-``missing_neighbours`` and ``collision_distance`` are ``MPSParams``'; the dam break's
+``missing_neighbours`` and ``collision_distance`` are ``MPSParams`` fields; the dam break's
 ('air', 0.85 l0) made the 2D coarse gate 1.7x faster and the medium 2D one 2x, with fewer
 stalled steps, but the 3D gate lost a splash over its side wall at t = 0.36 s (0.397 s with
 the air alone; README, "Coupling schemes"), so the gates keep 'omitted' and 0.5 l0.
