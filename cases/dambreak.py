@@ -9,8 +9,8 @@ n^2 = 2 column (same aspect ratio) is ``front_rms_martin_moyce``. ``front_speed`
 :data:`SPEED_WINDOW`, against that of each experiment: the two experiments' columns of the
 same aspect ratio advance at different speeds there. ``height_rms_martin_moyce`` is the
 RMS difference of the residual column's height h / (2L) at the back wall (``HeightProbe``
-on the line x = 0, in 3D at z = W/2) against Martin & Moyce's Table 6 (time t sqrt(g / L)): the collapse behind the
-front, which no other experiment of the folder measures.
+on the line x = 0, in 3D at z = W/2) against Martin & Moyce's Table 6 (time t sqrt(g / L)):
+the collapse behind the front, which no other experiment of the folder measures.
 """
 from __future__ import annotations
 
