@@ -117,7 +117,8 @@ def accuracy(args):
         rms, speeds, heights, fastest = [], [], [], []
         for seed in range(args.seeds):
             solver = dam_break(L, l0, args.courant, parse_overrides(args.set), seed)
-            t, x, h, top = [0.0], [surge_front(solver.particles, l0)], [water_height(solver.particles, 0.0, l0)], [0.0]
+            start = solver.particles
+            t, x, h, top = [0.0], [surge_front(start, l0)], [water_height(start, 0.0, l0)], [0.0]
 
             def record(s, info):
                 state = s.particles

@@ -217,7 +217,8 @@ def plot(result, p: dict, path) -> None:
     compare(path, f"dambreak ({p['dim']}D, l0 = L/{L / p['l0']:.0f})", [
         dict(xlabel="t sqrt(2 g / L)", ylabel="x / L",
              curves=[("mpsfsi", result.t * np.sqrt(2 * G / L), result.probes["front_x"] / L, "-"),
-                     ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"), ("Martin & Moyce n^2 = 2", mm[:, 0], mm[:, 1], "s")]),
+                     ("Koshizuka & Oka exp.", ko[:, 0], ko[:, 1], "ko"),
+                     ("Martin & Moyce n^2 = 2", mm[:, 0], mm[:, 1], "s")]),
         dict(xlabel="t sqrt(g / L)", ylabel="h / (2 L) at the back wall",
              curves=[("mpsfsi", result.t * np.sqrt(G / L), result.probes["column_h"] / (2 * L), "-"),
                      ("Martin & Moyce n^2 = 2", mm_h[:, 0], mm_h[:, 1], "s")])])
