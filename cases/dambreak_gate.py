@@ -67,7 +67,7 @@ PPE's discrete decisions are frozen over a step's coupling iterations (``freeze`
 ``missing_neighbours`` and ``collision_distance`` are ``MPSParams`` fields; the dam break's
 ('air', 0.85 l0) made the 2D coarse gate 1.7x faster and the medium 2D one 2x, with fewer
 stalled steps, but the 3D gate lost a splash over its side wall at t = 0.36 s (0.397 s with
-the air alone; README, "Coupling schemes"), so the gates keep 'omitted' and 0.5 l0.
+the air alone; docs/coupling.md), so the gates keep 'omitted' and 0.5 l0.
 
 ``beta2 = 1e-5`` s is stiffness-proportional Rayleigh damping, damping ratio
 beta2 omega / 2: 3.3e-4 for the gate's first bending mode (omega_1 = 1.875^2

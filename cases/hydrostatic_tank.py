@@ -38,7 +38,7 @@ PRESETS = {
 fields (``gamma``, ``gradient`` ... ``compressibility_form``) are those of ``MPSParams``, by default
 :data:`AT_REST` and the paper's gamma = 0.01 (the weight of the density term of Eq 8; at 0.03
 the coarse floor is closer to rho g H after 1 s, but the 2D tank at l0 = 0.01 sloshes and the
-3D one loses a particle at 3.35 s: README); ``--set`` the entries of :data:`PAPER_FLUID` for
+3D one loses a particle at 3.35 s: docs/accuracy.md); ``--set`` the entries of :data:`PAPER_FLUID` for
 the paper's fluid."""
 
 

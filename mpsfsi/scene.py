@@ -336,7 +336,7 @@ class Fluid:
     settle_damping : float, s
         Decay time of the water's velocity while it settles. Where a motion of the
         water at rest grows faster than 1 / ``settle_damping`` (Eq 4 as printed at
-        fine spacing: the README's rest defect), the water leaves the settling moving.
+        fine spacing: the rest defect of docs/stability.md), the water leaves the settling moving.
     headroom : float, m, optional
         How far above the tank's open top (plus 4 l0) a particle may rise before the
         run stops with the domain error; default the tank's height. A splash that

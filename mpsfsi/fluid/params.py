@@ -82,8 +82,8 @@ class MPSParams:
         proportion to the pressure, which makes water at rest on the initial square
         lattice unstable (a column of particles sliding along its neighbours or a wall
         gains speed at a rate ~ sqrt(p / rho) / l0); 'corrected' does not, but it
-        conserves no momentum and does not push water off the walls (README,
-        "Stability at the extremes").
+        conserves no momentum and does not push water off the walls
+        (docs/stability.md).
     surface_pressure : {'zero', 'hydrostatic'}
         The Dirichlet value of a free-surface particle (Eqs 10-11): p = 0 (the paper), or
         the hydrostatic pressure l0 / 2 below the free surface, which lies l0 / 2 beyond
@@ -104,8 +104,8 @@ class MPSParams:
         With 'omitted' the Laplacian of a hydrostatic field is not zero near the surface
         (the neighbours lie below), the water at rest drifts until the density term of
         Eq 8 holds it, and its top row rises: 2.45 mm after 1 s in the coarse 3D tank
-        (+1.20 % on the floor), 0.55 mm with 'air' (+0.25 %; README, "Cases and measured
-        accuracy"). Wall rows (``wall_pressure = 'ppe'``), whose stencils end at the
+        (+1.20 % on the floor), 0.55 mm with 'air' (+0.25 %;
+        docs/accuracy.md). Wall rows (``wall_pressure = 'ppe'``), whose stencils end at the
         ghost layers, keep 'omitted'.
     shifting : float >= 0
         Particle shifting: after the corrector every fluid particle off the free surface
