@@ -1,5 +1,5 @@
 """Water at rest in a rigid box tank, fluid only: how the kinetic energy of a column
-that should stay at rest grows (the open rest defect of the README's stability matrix).
+that should stay at rest grows (the open rest defect of docs/stability.md).
 
 The tank is that of ``hydrostatic-plate`` (0.4 m wide, water 0.6 m deep) with rigid
 walls, at rest on the lattice at t = 0. Every ``--every`` seconds it prints the fluid's

@@ -30,7 +30,7 @@ PAPER_FLUID = dict(gradient="paper", wall_pressure="ppe", shifting=0.0, surface_
 WATER_AT_REST = dict(gradient="corrected", wall_pressure="mirror", shifting=1e-3, surface_pressure="hydrostatic",
                      settle=0.2)
 """The defaults: water settled for 0.2 s, corrected gradient, mirror walls, shifting 1e-3 and
-the hydrostatic surface value (README, "Stability at the extremes")."""
+the hydrostatic surface value (docs/stability.md)."""
 AT_THE_FLUIDS_STEP = dict(dt=1e-3, scheme="iqn-ils", compressibility=4.5e-8, compressibility_form="increment")
 """Strong coupling at the fluid's step of 1e-3 s (the staggered exchange needs 1e-4 s against
 the added mass), with the PPE's diagonal shift rho kappa / dt^2 that the default has at
