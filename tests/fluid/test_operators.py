@@ -182,6 +182,83 @@ def test_divergence_of_linear_field(dim):
     np.testing.assert_allclose(out[rows], np.trace(B), rtol=1e-12)
 
 
+K = np.array([1.3, 0.7, 0.9])
+"""Wave vector (rad/m) of the smooth fields of the convergence tests."""
+
+
+def _centred(dim, l0, re_l0, jitter=0.0, seed=0):
+    """A full lattice of spacing l0 around the point (0.3, 0.2, 0.1)[:dim], as wide as the radius
+    re_l0 l0 needs, optionally jittered by up to ``jitter`` l0: positions, lists and the row of
+    the particle at (nearest) the point."""
+    xc = np.array([0.3, 0.2, 0.1])[:dim]
+    m = int(np.ceil(re_l0)) + 1
+    x = lattice(xc - (m + 0.5) * l0, xc + (m + 0.5) * l0, l0)
+    x += jitter * l0 * np.random.default_rng(seed).uniform(-1, 1, x.shape)
+    row = np.array([np.argmin(np.linalg.norm(x - xc, axis=1))])
+    nl = NeighbourList(x.min(0) - l0, x.max(0) + l0, re_l0 * l0)
+    nl.build(x)
+    return x, nl, row
+
+
+def _gradient_error(dim, l0, mode, jitter=0.0, seed=0, offset=0.0):
+    """|<grad p> - grad p| (Eq 4 in ``mode``) at the centre of :func:`_centred`, p = sin(k.x) + offset."""
+    re_l0, k = 2.1, K[:dim]
+    x, nl, row = _centred(dim, l0, re_l0, jitter, seed)
+    out = np.zeros_like(x)
+    ok.gradient(x, np.sin(x @ k) + offset, nl.nbr, nl.cnt, row, re_l0 * l0,
+                dim / lattice_constants(dim, re_l0 * l0, l0).n0, mode, out)
+    return float(np.linalg.norm(out[row[0]] - k * np.cos(x[row[0]] @ k)))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_operators_converge_at_second_order_on_a_lattice(dim):
+    """Eqs 4-6 of smooth fields at a fixed point as l0 halves (r_e / l0 fixed): on a full lattice the
+    odd terms of their Taylor series cancel and the quadratic ones are exact (the tests above), so
+    the error is O(l0^2); observed 1.999-2.000 over l0 = 0.04 / 0.02 / 0.01 m."""
+    k = K[:dim]
+
+    def laplacian(l0):
+        x, nl, row = _centred(dim, l0, 4.01)
+        c = lattice_constants(dim, 4.01 * l0, l0)
+        out = np.zeros((len(x), 1))
+        ok.laplacian(x, np.sin(x @ k)[:, None], nl.nbr, nl.cnt, row, 4.01 * l0, 2 * dim / (c.lam * c.n0),
+                     np.ones(len(x), np.bool_), out)
+        return abs(out[row[0], 0] + k @ k * np.sin(x[row[0]] @ k))
+
+    def divergence(l0):
+        x, nl, row = _centred(dim, l0, 2.1)
+        phase = np.arange(dim)
+        out = np.zeros(len(x))
+        ok.divergence(x, np.sin((x @ k)[:, None] + phase), nl.nbr, nl.cnt, row, np.ones(len(x), np.bool_),
+                      2.1 * l0, dim / lattice_constants(dim, 2.1 * l0, l0).n0, out)
+        return abs(out[row[0]] - np.cos(x[row[0]] @ k + phase) @ k)
+
+    gradients = [lambda l0, mode=mode: _gradient_error(dim, l0, mode) for mode in ok.GRADIENT_MODES.values()]
+    for error in [laplacian, divergence, *gradients]:
+        e = [error(l0) for l0 in (0.04, 0.02, 0.01)]
+        order = np.log2(np.divide(e[:-1], e[1:]))
+        np.testing.assert_allclose(order, 2.0, atol=0.02)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_on_disordered_particles_only_the_corrected_gradient_converges(dim):
+    """Eq 4 on a lattice jittered by up to 0.1 l0 (the same pattern at every l0), p = sin(k.x) + 3:
+    the paper's form (p_j + p_i) answers the offset with 2 p_i D/n0 sum W r_ij / r_ij^2, which grows
+    as 1 / l0 (observed order -1.00); the p_min form stays off by O(1) (order 0.01-0.03); the
+    corrected one converges at about first order (0.91-1.29, the median over five patterns)."""
+    def median_error(l0, mode):
+        return np.median([_gradient_error(dim, l0, mode, jitter=0.1, seed=s, offset=3.0) for s in range(5)])
+
+    spacings = (0.04, 0.02, 0.01)
+    orders = {}
+    for name, mode in ok.GRADIENT_MODES.items():
+        e = [median_error(l0, mode) for l0 in spacings]
+        orders[name] = np.log2(np.divide(e[:-1], e[1:]))
+    np.testing.assert_allclose(orders["paper"], -1.0, atol=0.02)
+    assert np.all(np.abs(orders["pmin"]) < 0.1)
+    assert np.all((orders["corrected"] > 0.8) & (orders["corrected"] < 1.5))
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_density_and_surface_vector(dim):
     re = 2.1
