@@ -56,6 +56,16 @@ def list_weights(x, nbr, cnt, i, re, r2, w):
         w[s] = weight(np.sqrt(r2[s]), re)
 
 
+@njit_inline
+def list_weights_over_r2(x, nbr, cnt, i, re, w_r2, w):
+    """W(r_ij) (Eq 3) into w[s] and W(r_ij) / r_ij^2 (1/m2) into w_r2[s] over particle i's list,
+    s < cnt[i]: the divisions of the gradient-type sums (Eqs 4, 5), in loops that vectorise
+    (:func:`list_weights`), not in the loop over the pairs' fields."""
+    list_weights(x, nbr, cnt, i, re, w_r2, w)
+    for s in range(U(cnt[i])):
+        w_r2[s] = w[s] / w_r2[s]
+
+
 @njit
 def density_and_asymmetry(x, nbr, cnt, rows, fluid, re, coef, n_out, f_out, fw_out):
     """Particle number density n_i (Eq 9) and asymmetry vector F_i (Eq 11), with its wall part.
@@ -161,11 +171,11 @@ def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
     out : ndarray, shape (n,), 1/s, out
     """
     for c in prange(CHUNKS):
-        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        w_r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
         lo, hi = chunk(c, len(rows))
         for k in range(lo, hi):
             i = U(rows[k])
-            list_weights(x, nbr, cnt, i, re, r2, w)
+            list_weights_over_r2(x, nbr, cnt, i, re, w_r2, w)
             y0, y1, y2 = row3(x, i)
             v0, v1, v2 = row3(u, i)
             acc = 0.0
@@ -175,7 +185,7 @@ def divergence(x, u, nbr, cnt, rows, member, re, coef, out):
                     t0, t1, t2 = row3(x, j)
                     q0, q1, q2 = row3(u, j)
                     dot = (q0 - v0) * (t0 - y0) + (q1 - v1) * (t1 - y1) + (q2 - v2) * (t2 - y2)
-                    acc += dot / r2[s] * w[s]
+                    acc += dot * w_r2[s]
             out[i] = coef * acc
 
 
@@ -247,19 +257,18 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
     out : ndarray, shape (n, D), Pa/m, out
     """
     dim = x.shape[1]
-    re2 = re * re
     for c in prange(CHUNKS):
-        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        w_r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
         moment = np.empty((dim, dim))
         lo, hi = chunk(c, len(rows))
         for k in range(lo, hi):
             i = U(rows[k])
-            list_weights(x, nbr, cnt, i, re, r2, w)
+            list_weights_over_r2(x, nbr, cnt, i, re, w_r2, w)
             base = -p[i] if mode == 0 else p[i]
             if mode == 1:
                 for s in range(U(cnt[i])):
                     j = U(nbr[i, s])
-                    if r2[s] < re2 and p[j] < base:
+                    if w[s] > 0.0 and p[j] < base:
                         base = p[j]
             y0, y1, y2 = row3(x, i)
             g0 = g1 = g2 = 0.0
@@ -268,7 +277,7 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
                     j = U(nbr[i, s])
                     t0, t1, t2 = row3(x, j)
                     t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-                    f = coef * (p[j] - base) / r2[s] * w[s]
+                    f = coef * (p[j] - base) * w_r2[s]
                     g0, g1, g2 = g0 + f * t0, g1 + f * t1, g2 + f * t2
             set_row3(out, i, g0, g1, g2)
             if mode == 2:
@@ -278,7 +287,7 @@ def gradient(x, p, nbr, cnt, rows, re, coef, mode, out):
                         j = U(nbr[i, s])
                         for d in range(dim):
                             for e in range(dim):
-                                moment[d, e] += coef * w[s] * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e]) / r2[s]
+                                moment[d, e] += coef * w_r2[s] * (x[j, d] - x[i, d]) * (x[j, e] - x[i, e])
                 _solve_small(moment, out[i], dim)
 
 
@@ -309,16 +318,16 @@ def shift(x, nbr, cnt, rows, re, coef, normal_limit, out):
         for k in range(lo, hi):
             i = U(rows[k])
             list_weights(x, nbr, cnt, i, re, r2, w)
+            for s in range(U(cnt[i])):             # vectorised: 2 coef W / r^2 and coef W / r of each pair
+                r2[s], w[s] = 2.0 * coef * w[s] / r2[s], coef * w[s] / np.sqrt(r2[s])
             y0, y1, y2 = row3(x, i)
             g0 = g1 = g2 = f0 = f1 = f2 = 0.0
             for s in range(U(cnt[i])):
                 if w[s] > 0.0:
                     t0, t1, t2 = row3(x, U(nbr[i, s]))
                     t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-                    r = np.sqrt(r2[s])
-                    g0, g1, g2 = (g0 + 2.0 * coef * t0 / r2[s] * w[s], g1 + 2.0 * coef * t1 / r2[s] * w[s],
-                                  g2 + 2.0 * coef * t2 / r2[s] * w[s])
-                    f0, f1, f2 = f0 + coef * t0 / r * w[s], f1 + coef * t1 / r * w[s], f2 + coef * t2 / r * w[s]
+                    g0, g1, g2 = g0 + r2[s] * t0, g1 + r2[s] * t1, g2 + r2[s] * t2
+                    f0, f1, f2 = f0 + w[s] * t0, f1 + w[s] * t1, f2 + w[s] * t2
             f_norm = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
             if f_norm > normal_limit:
                 along = (g0 * f0 + g1 * f1 + g2 * f2) / f_norm ** 2
