@@ -59,8 +59,8 @@ def list_weights(x, nbr, cnt, i, re, r2, w):
 @njit_inline
 def list_weights_over_r2(x, nbr, cnt, i, re, w_r2, w):
     """W(r_ij) (Eq 3) into w[s] and W(r_ij) / r_ij^2 (1/m2) into w_r2[s] over particle i's list,
-    s < cnt[i]: the divisions of the gradient-type sums (Eqs 4, 5), in loops that vectorise
-    (:func:`list_weights`), not in the loop over the pairs' fields."""
+    s < cnt[i] (w_r2 must not be w): the divisions of the gradient-type sums (Eqs 4, 5), in
+    loops that vectorise (:func:`list_weights`), not in the loop over the pairs' fields."""
     list_weights(x, nbr, cnt, i, re, w_r2, w)
     for s in range(U(cnt[i])):
         w_r2[s] = w[s] / w_r2[s]
@@ -313,21 +313,21 @@ def shift(x, nbr, cnt, rows, re, coef, normal_limit, out):
     out : ndarray, shape (n, D), 1/m, out
     """
     for c in prange(CHUNKS):
-        r2, w = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
+        gw, fw = np.empty(nbr.shape[1]), np.empty(nbr.shape[1])
         lo, hi = chunk(c, len(rows))
         for k in range(lo, hi):
             i = U(rows[k])
-            list_weights(x, nbr, cnt, i, re, r2, w)
+            list_weights(x, nbr, cnt, i, re, gw, fw)   # r^2 into gw, W into fw
             for s in range(U(cnt[i])):             # vectorised: 2 coef W / r^2 and coef W / r of each pair
-                r2[s], w[s] = 2.0 * coef * w[s] / r2[s], coef * w[s] / np.sqrt(r2[s])
+                gw[s], fw[s] = 2.0 * coef * fw[s] / gw[s], coef * fw[s] / np.sqrt(gw[s])
             y0, y1, y2 = row3(x, i)
             g0 = g1 = g2 = f0 = f1 = f2 = 0.0
             for s in range(U(cnt[i])):
-                if w[s] > 0.0:
+                if fw[s] > 0.0:
                     t0, t1, t2 = row3(x, U(nbr[i, s]))
                     t0, t1, t2 = t0 - y0, t1 - y1, t2 - y2
-                    g0, g1, g2 = g0 + r2[s] * t0, g1 + r2[s] * t1, g2 + r2[s] * t2
-                    f0, f1, f2 = f0 + w[s] * t0, f1 + w[s] * t1, f2 + w[s] * t2
+                    g0, g1, g2 = g0 + gw[s] * t0, g1 + gw[s] * t1, g2 + gw[s] * t2
+                    f0, f1, f2 = f0 + fw[s] * t0, f1 + fw[s] * t1, f2 + fw[s] * t2
             f_norm = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
             if f_norm > normal_limit:
                 along = (g0 * f0 + g1 * f1 + g2 * f2) / f_norm ** 2

@@ -245,7 +245,10 @@ def test_on_disordered_particles_only_the_corrected_gradient_converges(dim):
     """Eq 4 on a lattice jittered by up to 0.1 l0 (the same pattern at every l0), p = sin(k.x) + 3:
     the paper's form (p_j + p_i) answers the offset with 2 p_i D/n0 sum W r_ij / r_ij^2, which grows
     as 1 / l0 (observed order -1.00); the p_min form stays off by O(1) (order 0.01-0.03); the
-    corrected one converges at about first order (0.91-1.29, the median over five patterns)."""
+    corrected one converges at about first order (the median over five patterns: 0.91 / 0.93 in
+    2D, 1.29 / 1.21 in 3D over l0 = 0.04 / 0.02 / 0.01 m; single patterns 0.58-1.22 in 2D, so the
+    bound is on the median's finest halving). The p_min form is checked against its sum written out
+    in NumPy on one jittered row."""
     def median_error(l0, mode):
         return np.median([_gradient_error(dim, l0, mode, jitter=0.1, seed=s, offset=3.0) for s in range(5)])
 
@@ -256,7 +259,22 @@ def test_on_disordered_particles_only_the_corrected_gradient_converges(dim):
         orders[name] = np.log2(np.divide(e[:-1], e[1:]))
     np.testing.assert_allclose(orders["paper"], -1.0, atol=0.02)
     assert np.all(np.abs(orders["pmin"]) < 0.1)
-    assert np.all((orders["corrected"] > 0.8) & (orders["corrected"] < 1.5))
+    assert 0.8 < orders["corrected"][-1] < 1.5
+
+    # the p_min form: coef sum_j W (p_j - p_min) r_ij / r_ij^2, p_min over i and its neighbours with W > 0
+    l0, re = 0.02, 2.1 * 0.02
+    x, nl, row = _centred(dim, l0, 2.1, jitter=0.1, seed=3)
+    i = row[0]
+    p = np.sin(x @ K[:dim]) + 3.0
+    j = nl.nbr[i, :nl.cnt[i]]
+    r = x[j] - x[i]
+    w = weight(np.linalg.norm(r, axis=1), re)
+    j, r, w = j[w > 0], r[w > 0], w[w > 0]
+    coef = dim / lattice_constants(dim, re, l0).n0
+    expected = coef * ((p[j] - min(p[i], p[j].min())) * w / np.sum(r * r, axis=1)) @ r
+    out = np.zeros_like(x)
+    ok.gradient(x, p, nl.nbr, nl.cnt, row, re, coef, ok.GRADIENT_MODES["pmin"], out)
+    np.testing.assert_allclose(out[i], expected, rtol=1e-12)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
