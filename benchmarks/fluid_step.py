@@ -140,7 +140,8 @@ def main():
     print(f"\none build of the step's neighbour lists ({last.particles.n} particles, radius "
           f"{last.params.re_lap} + skin {last.params.skin} l0), cells 1 / reach of it wide: "
           + ", ".join(f"{name} {t:.3f} s" for name, t in builds.items())
-          + f" (the solver's reach: {last._list.reach}); a list serves until a particle has moved skin / 2")
+          + f" (the solver's reach: {last._list.reach}); a list serves until two particles may have moved by "
+          "skin relative to each other")
     t_density, pairs = density_pass(last)
     print(f"\nnumber density at r_e = {last.params.re_lap} l0 ({last.particles.n} particles, {pairs / last.particles.n:.0f} "
           f"neighbours each): {t_density * 1e3:.1f} ms, {t_density / pairs * 1e9:.2f} ns per interaction")

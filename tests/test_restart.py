@@ -254,9 +254,9 @@ def test_a_step_taken_again_from_a_saved_fluid_state_is_the_same_step(change):
         f.step(1e-3)
     water = f._kind == FLUID
     if change == "rebuilt":
-        f._v[water] += 0.2 * l0 / 1e-3                  # one step moves the water past skin / 2
+        f._v[water] += 0.45 * l0 / 1e-3                 # one step moves the water past the walls by skin
     if change == "re-sorted":
-        f._x[water] += [0.3 * l0, 0.0]                  # the lists of x^n are stale: sort and build first
+        f._x[water] += [0.45 * l0, 0.0]                 # the lists of x^n are stale: sort and build first
     saved, builds, energy = checkpoint.fluid_state(f), f._list.builds, f.kinetic_energy()
     f.step(1e-3)
     assert (f._list.builds > builds) == (change != "none")

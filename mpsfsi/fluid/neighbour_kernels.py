@@ -292,15 +292,33 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
 
 
 @njit
-def largest_displacement2(x, x_ref):
-    """max_i |x_i - x_ref,i|^2 (m2), 0 for no particles, inf where a position is NaN:
-    how far the fastest particle moved since the lists were built (one pass, no
-    temporaries)."""
-    largest = 0.0
-    for i in prange(x.shape[0]):
-        d2 = 0.0
-        for d in range(x.shape[1]):
+def displacement_spread2(x, x_ref):
+    """An upper bound (m2) on max_ij |d_i - d_j|^2 / 4, with d_i = x_i - x_ref,i the displacements
+    since the lists were built: min over c in {0, the centre of the displacements' bounding
+    box} of max_i |d_i - c|^2 (|d_i - d_j| <= |d_i - c| + |d_j - c|). 0 for no particles, inf
+    where a position is NaN.
+
+    A pair's distance changes by at most |d_i - d_j|. Water that moves one way beside walls
+    at rest spreads its displacements over [0, d] along that way: the centre halves the bound
+    that c = 0 gives (the largest displacement), and a translation of all particles gives 0.
+    """
+    n, dim = x.shape
+    low, high = np.full((CHUNKS, dim), np.inf), np.full((CHUNKS, dim), -np.inf)
+    for c in prange(CHUNKS):
+        for i in range(c * n // CHUNKS, (c + 1) * n // CHUNKS):
+            for d in range(dim):
+                t = x[i, d] - x_ref[i, d]
+                low[c, d], high[c, d] = min(low[c, d], t), max(high[c, d], t)
+    centre = np.zeros(dim)
+    for d in range(dim):
+        centre[d] = 0.5 * (low[:, d].min() + high[:, d].max()) if n > 0 else 0.0
+    from_zero = from_centre = 0.0
+    for i in prange(n):
+        a = b = 0.0
+        for d in range(dim):
             t = x[i, d] - x_ref[i, d]
-            d2 += t * t
-        largest = max(largest, np.inf if np.isnan(d2) else d2)     # a max reduction
-    return largest
+            a += t * t
+            b += (t - centre[d]) ** 2
+        from_zero = max(from_zero, np.inf if np.isnan(a) else a)        # max reductions
+        from_centre = max(from_centre, np.inf if np.isnan(b) else b)
+    return min(from_zero, from_centre)

@@ -1,8 +1,9 @@
 """Neighbour lists with a skin over a fixed cell grid (orchestrates ``neighbour_kernels``).
 
 The lists hold every pair closer than ``radius + skin`` when they were built; they
-stay valid for the pairs closer than ``radius`` until some particle has moved more
-than ``skin / 2``, so they are rebuilt only then (Verlet lists). Operators always
+stay valid for the pairs closer than ``radius`` until two particles may have moved by
+more than ``skin`` relative to each other (``neighbour_kernels.displacement_spread2``),
+so they are rebuilt only then (Verlet lists). Operators always
 test the actual distance, so a valid list gives the same sums as a fresh one.
 Lists may be built only near some particles (the fluid), where the work is: a
 particle farther away than the list radius from all of them (a tank's dry walls)
@@ -26,7 +27,8 @@ class NeighbourList:
     radius : float, m
         The largest interaction radius the lists serve.
     skin : float, m
-        Extra list radius; lists are rebuilt once a particle moved more than skin / 2.
+        Extra list radius; lists are rebuilt once two particles may have moved by more than
+        ``skin`` relative to each other (:meth:`is_valid`).
     reach : int
         Cells searched on each side; cells are at least ``(radius + skin) / reach`` wide.
         The default 3 takes the candidates from a cube of 7^D cells, 2.33 list radii
@@ -146,6 +148,13 @@ class NeighbourList:
     def is_valid(self, x: np.ndarray) -> bool:
         """Whether the lists still hold every pair of ``x`` closer than ``radius``.
 
+        A pair missing from the lists was farther apart than ``radius + skin`` at the build,
+        and its distance has changed by at most |d_i - d_j| (d: the displacements since).
+        The lists hold while twice the bound of ``neighbour_kernels.displacement_spread2``
+        on |d_i - d_j| / 2 is at most ``skin``: until some particle has moved ``skin / 2``,
+        and longer where the particles move alike (water that flows one way beside walls at
+        rest: about twice as long).
+
         Parameters
         ----------
         x : ndarray, shape (n, D), m
@@ -154,12 +163,12 @@ class NeighbourList:
         Returns
         -------
         bool
-            False when the lists were never built, ``x`` has another shape, or a
-            particle moved more than ``skin / 2`` since the last build.
+            False when the lists were never built, ``x`` has another shape, a position is
+            NaN, or two particles may have moved by more than ``skin`` relative to each other.
         """
         if self._x_ref is None or self._x_ref.shape != x.shape:
             return False
-        return 2 * np.sqrt(nk.largest_displacement2(x, self._x_ref)) <= self.skin
+        return 2 * np.sqrt(nk.displacement_spread2(x, self._x_ref)) <= self.skin
 
     def update(self, x: np.ndarray) -> bool:
         """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt.

@@ -156,7 +156,8 @@ class MPSParams:
     resort_interval : int
         Steps between re-sorting the particle arrays by cell.
     skin : float, in units of l0
-        Extra neighbour-list radius; lists are rebuilt once a particle moved skin / 2.
+        Extra neighbour-list radius; lists are rebuilt once two particles may have moved by
+        skin relative to each other (``NeighbourList.is_valid``).
     """
 
     l0: float

@@ -123,9 +123,54 @@ def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
     nl = NeighbourList(np.zeros(2), np.ones(2), 0.3, skin=0.1)
     nl.build(x)                       # the first capacity (8) overflows: it must grow
     assert nl.nbr.shape[1] >= nl.cnt.max()
-    assert not nl.update(x + [0.049, 0.0])   # moved less than skin / 2: the lists still hold
-    assert nl.update(x + [0.051, 0.0])       # moved more: rebuilt
+    half = np.arange(400) < 200
+    assert not nl.update(x + [0.049, 0.0])          # a translation moves no pair
+    assert not nl.update(x + 0.099 * np.outer(half, [1.0, 0.0]))   # relative moves < skin: they hold
+    # displacements (0.049, 0), (0, 0.049), (-0.049, 0): within 0.049 of 0, not of the
+    # bounding box's centre (0, 0.0245), which bounds them by 0.0548: the lists hold
+    third = (np.arange(400) % 3)[:, None]
+    assert not nl.update(x + 0.049 * np.where(third == 0, [1.0, 0.0], np.where(third == 1, [0.0, 1.0], [-1.0, 0.0])))
+    assert nl.builds == 1
+    assert nl.update(x + 0.101 * np.outer(half, [1.0, 0.0]))       # more: rebuilt
     assert nl.builds == 2
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_lists_that_are_still_valid_hold_every_pair_within_the_radius(dim):
+    """Random displacements, a common drift plus a spread, scaled to where ``is_valid`` says
+    the lists still hold: the pairs now closer than the radius are all in them."""
+    rng = np.random.default_rng(dim)
+    radius, skin = 0.2, 0.08
+    x = rng.uniform(0, 1, (500, dim))
+    nl = NeighbourList(np.zeros(dim), np.ones(dim), radius, skin=skin)
+    nl.build(x)
+    before = brute_force(x, radius)
+    for _ in range(20):
+        drift, spread = rng.normal(size=dim), rng.uniform(-1, 1, (500, dim)) ** 3
+        move = lambda scale: x + scale * (drift + spread)
+        scale = 1e-3
+        while nl.is_valid(move(2 * scale)):
+            scale *= 2
+        moved = move(scale)
+        assert nl.is_valid(moved) and not nl.is_valid(move(4 * scale))
+        now = brute_force(moved, radius)
+        assert now != before                    # pairs came within the radius and left it
+        assert all(near <= held for near, held in zip(now, listed(nl)))
+
+
+def test_lists_hold_a_pair_that_approaches_head_on_until_it_would_be_missing():
+    """Two particles a hair beyond radius + skin apart (not listed) move towards each other
+    by a each: the lists must be invalid once a > skin / 2, where they come within the
+    radius; the bound on the relative displacements is exact here."""
+    radius, skin = 0.2, 0.08
+    x = np.array([[0.3, 0.5], [0.3 + radius + skin + 1e-9, 0.5], [0.9, 0.9]])
+    nl = NeighbourList(np.zeros(2), np.ones(2), radius, skin=skin)
+    nl.build(x)
+    assert listed(nl) == [set(), set(), set()]
+    towards = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]])
+    assert nl.is_valid(x + 0.499 * skin * towards) and not nl.is_valid(x + 0.501 * skin * towards)
+    assert brute_force(x + 0.501 * skin * towards, radius)[0] == {1}
+    assert nl.is_valid(x + 0.9 * skin * np.abs(towards))            # the two moving alike
 
 
 def test_a_list_that_fills_its_capacity_exactly_is_complete():
