@@ -254,6 +254,22 @@ def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_id
 
 
 @njit
+def nearest_distances2(x, nbr, cnt, rows, out):
+    """out[k] = min_j |x_j - x_i|^2 (m2) over the list of particle i = rows[k], inf for an
+    empty list."""
+    for c in prange(CHUNKS):
+        d2 = np.empty(nbr.shape[1])
+        lo, hi = chunk(c, len(rows))
+        for k in range(lo, hi):
+            i = U(rows[k])
+            list_distances2(x, nbr, cnt, i, d2)
+            least = np.inf
+            for s in range(U(cnt[i])):
+                least = min(least, d2[s])
+            out[k] = least
+
+
+@njit
 def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
     """Sub-lists of the pairs closer than ``radius`` (a smaller radius than the lists').
 

@@ -43,6 +43,7 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from . import operator_kernels as ok
+from . import neighbour_kernels as nk
 from . import ppe
 from . import state_kernels as sk
 from .neighbours import NeighbourList
@@ -94,6 +95,13 @@ class MPSSolver:
         Box that no particle may leave, m. Default: the bounding box of the initial
         particles, enlarged by 2 r_e,lap on every side and by its own height upward.
 
+    Raises
+    ------
+    ValueError
+        A bad input: dimensions, gravity or domain, no fluid, or fluid particles that lie
+        at another spacing than ``params.l0`` (their median distance to the nearest
+        particle outside :attr:`SPACING` l0, on the lists that the constructor builds).
+
     Attributes
     ----------
     time : float, s
@@ -102,9 +110,10 @@ class MPSSolver:
         Totals over the steps so far (and the sessions of a resumed run): seconds per
         phase of :meth:`step` (``neighbours``, ``density``, ``ppe_assembly``,
         ``ppe_solve``, ``rest``), ``ppe_iterations`` (Krylov iterations), and the
-        solver's counts ``list_builds`` (neighbour lists built) and ``amg_builds`` (AMG
-        hierarchies built), those of every coupling iteration included (a return to t_n
-        adds the lists' rebuild, if it takes one, and resets no count).
+        solver's counts ``list_builds`` (neighbour lists built, the constructor's included)
+        and ``amg_builds`` (AMG hierarchies built), those of every coupling iteration
+        included (a return to t_n adds the lists' rebuild, if it takes one, and resets no
+        count).
     grad, lap : LatticeConstants
         n0, lambda, |F|0 for the gradient and the Laplacian radius.
     ppe_system : (scipy.sparse.csr_matrix, ndarray) or None
@@ -178,6 +187,27 @@ class MPSSolver:
         self._ppe = ppe.PPESolver(params.ppe_solver, params.ppe_tol, params.ppe_maxiter, params.amg_reuse,
                                   ppe.amg_strength(self.lap.n0))
         self._index_kinds()
+        self.build_lists(self._x)
+        self._check_spacing()
+
+    SPACING = (0.7, 1.4)
+    """Bounds, in units of ``params.l0``, on the fluid particles' median distance to their
+    nearest particle: outside them the particles were seeded at another spacing than the
+    l0 that the kernels' radii and n0 are taken from."""
+
+    def _check_spacing(self) -> None:
+        """Raise a ValueError where the fluid particles' spacing is not ``params.l0``."""
+        l0 = self.params.l0
+        nearest = np.empty(len(self._fluid))
+        nk.nearest_distances2(self._x, self._list.nbr, self._list.cnt, self._fluid, nearest)
+        if len(nearest) < 2:
+            return
+        spacing = float(np.sqrt(np.median(nearest)))        # inf: beyond the lists' radius
+        if not self.SPACING[0] * l0 <= spacing <= self.SPACING[1] * l0:
+            apart = (f"{spacing:.4g} m apart (median distance to the nearest particle), {spacing / l0:.3g} l0"
+                     if np.isfinite(spacing) else f"more than {self._list.radius + self._list.skin:.4g} m apart")
+            _fail("params.l0", l0, f"the fluid particles lie {apart}: seed them at the spacing l0, or set l0 to "
+                  "their spacing")
 
     # --- state in the caller's order -------------------------------------------
 

@@ -75,6 +75,19 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(1e-3, guess=np.where(np.arange(parts.n) == 5, np.nan, 0.0))
 
 
+@pytest.mark.parametrize("l0, match", [
+    (0.04, r"params.l0 = 0.04: the fluid particles lie 0.02 m apart \(median distance to the nearest particle\), 0.5 l0"),
+    (0.013, r"params.l0 = 0.013: .* 0.02 m apart .* 1.54 l0"),
+    (0.002, r"params.l0 = 0.002: the fluid particles lie more than 0.00882 m apart"),
+])
+def test_a_spacing_other_than_l0_is_refused(l0, match):
+    """Particles seeded at 0.02 m, with the kernels' radii and n0 taken from another l0."""
+    parts = tank_with_water(2, 0.02, 0.1, 0.06, 0.1)
+    with pytest.raises(ValueError, match=match):
+        MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    MPSSolver(parts, MPSParams(l0=0.018, dim=2))                  # 1.11 l0: within the bounds
+
+
 @pytest.mark.parametrize("wall_collision_distance, h", [(0.8, 0.3), (0.5, 0.3), (0.8, 0.45)])
 def test_the_wall_contact_closes_the_holes_of_a_wall_lattice(wall_collision_distance, h):
     """A particle falling at 1 m/s at height h (units of l0) over the centre of a square
@@ -481,8 +494,9 @@ def test_timings_total_the_steps():
     with the solver's neighbour-list and AMG builds."""
     l0 = 0.02
     solver = MPSSolver(tank_with_water(2, l0, 0.1, 0.06, 0.1), MPSParams(l0=l0, dim=2, amg_reuse=3))
+    # the lists are built once by the constructor, which checks the particles' spacing on them
     assert solver.timings == {"neighbours": 0.0, "density": 0.0, "ppe_assembly": 0.0, "ppe_solve": 0.0,
-                              "rest": 0.0, "list_builds": 0, "amg_builds": 0, "ppe_iterations": 0}
+                              "rest": 0.0, "list_builds": 1, "amg_builds": 0, "ppe_iterations": 0}
     infos = [solver.step() for _ in range(7)]
     totals = solver.timings
     assert totals["ppe_iterations"] == sum(i["ppe_iterations"] for i in infos) > 0
