@@ -308,33 +308,47 @@ def restrict_neighbours(x, nbr, cnt, radius, out_nbr, out_cnt):
 
 
 @njit
-def displacement_spread2(x, x_ref):
-    """An upper bound (m2) on max_ij |d_i - d_j|^2 / 4, with d_i = x_i - x_ref,i the displacements
-    since the lists were built: min over c in {0, the centre of the displacements' bounding
-    box} of max_i |d_i - c|^2 (|d_i - d_j| <= |d_i - c| + |d_j - c|). 0 for no particles, inf
-    where a position is NaN.
+def largest_displacement2(x, x_ref):
+    """max_i |x_i - x_ref,i|^2 (m2), 0 for no particles, inf where a position is NaN:
+    how far the fastest particle moved since the lists were built (one pass, no
+    temporaries)."""
+    largest = 0.0
+    for i in prange(x.shape[0]):
+        d2 = 0.0
+        for d in range(x.shape[1]):
+            t = x[i, d] - x_ref[i, d]
+            d2 += t * t
+        largest = max(largest, np.inf if np.isnan(d2) else d2)     # a max reduction
+    return largest
+
+
+@njit
+def displacement_box2(x, x_ref):
+    """A quarter of the squared diagonal (m2) of the bounding box of the displacements
+    d_i = x_i - x_ref,i: a bound on max_ij |d_i - d_j|^2 / 4 (0 for no particles; NaN
+    positions are not seen, :func:`largest_displacement2` finds them).
 
     A pair's distance changes by at most |d_i - d_j|. Water that moves one way beside walls
-    at rest spreads its displacements over [0, d] along that way: the centre halves the bound
-    that c = 0 gives (the largest displacement), and a translation of all particles gives 0.
+    at rest spreads its displacements over [0, d] along that way: the box's diagonal is
+    then about d, half of the bound 2 max_i |d_i| that the largest displacement gives, and
+    0 for a translation of all particles.
     """
-    n, dim = x.shape
-    low, high = np.full((CHUNKS, dim), np.inf), np.full((CHUNKS, dim), -np.inf)
+    n = x.shape[0]
+    box = np.empty((CHUNKS, 6))                 # per chunk: the low and high ends along each axis
     for c in prange(CHUNKS):
+        a0 = a1 = a2 = np.inf
+        b0 = b1 = b2 = -np.inf
         for i in range(c * n // CHUNKS, (c + 1) * n // CHUNKS):
-            for d in range(dim):
-                t = x[i, d] - x_ref[i, d]
-                low[c, d], high[c, d] = min(low[c, d], t), max(high[c, d], t)
-    centre = np.zeros(dim)
-    for d in range(dim):
-        centre[d] = 0.5 * (low[:, d].min() + high[:, d].max()) if n > 0 else 0.0
-    from_zero = from_centre = 0.0
-    for i in prange(n):
-        a = b = 0.0
-        for d in range(dim):
-            t = x[i, d] - x_ref[i, d]
-            a += t * t
-            b += (t - centre[d]) ** 2
-        from_zero = max(from_zero, np.inf if np.isnan(a) else a)        # max reductions
-        from_centre = max(from_centre, np.inf if np.isnan(b) else b)
-    return min(from_zero, from_centre)
+            y0, y1, y2 = row3(x, i)
+            z0, z1, z2 = row3(x_ref, i)
+            t0, t1, t2 = y0 - z0, y1 - z1, y2 - z2      # 0 past the dimension
+            a0, a1, a2 = (t0 if t0 < a0 else a0), (t1 if t1 < a1 else a1), (t2 if t2 < a2 else a2)
+            b0, b1, b2 = (t0 if t0 > b0 else b0), (t1 if t1 > b1 else b1), (t2 if t2 > b2 else b2)
+        box[c, 0], box[c, 1], box[c, 2], box[c, 3], box[c, 4], box[c, 5] = a0, a1, a2, b0, b1, b2
+    if n == 0:
+        return 0.0
+    diagonal2 = 0.0
+    for d in range(3):
+        diagonal2 += (box[:, 3 + d].max() - box[:, d].min()) ** 2
+    return 0.25 * diagonal2
+

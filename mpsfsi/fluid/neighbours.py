@@ -2,7 +2,7 @@
 
 The lists hold every pair closer than ``radius + skin`` when they were built; they
 stay valid for the pairs closer than ``radius`` until two particles may have moved by
-more than ``skin`` relative to each other (``neighbour_kernels.displacement_spread2``),
+more than ``skin`` relative to each other (:meth:`NeighbourList.is_valid`),
 so they are rebuilt only then (Verlet lists). Operators always
 test the actual distance, so a valid list gives the same sums as a fresh one.
 Lists may be built only near some particles (the fluid), where the work is: a
@@ -150,10 +150,12 @@ class NeighbourList:
 
         A pair missing from the lists was farther apart than ``radius + skin`` at the build,
         and its distance has changed by at most |d_i - d_j| (d: the displacements since).
-        The lists hold while twice the bound of ``neighbour_kernels.displacement_spread2``
-        on |d_i - d_j| / 2 is at most ``skin``: until some particle has moved ``skin / 2``,
-        and longer where the particles move alike (water that flows one way beside walls at
-        rest: about twice as long).
+        The lists hold while a bound on |d_i - d_j| is at most ``skin``: twice the largest
+        displacement (``neighbour_kernels.largest_displacement2``), and where that exceeds
+        the skin the diagonal of the displacements' bounding box
+        (``neighbour_kernels.displacement_box2``). The lists hold until some particle has
+        moved ``skin / 2``, and longer where the particles move alike (water that flows one
+        way beside walls at rest: about twice as long).
 
         Parameters
         ----------
@@ -168,7 +170,10 @@ class NeighbourList:
         """
         if self._x_ref is None or self._x_ref.shape != x.shape:
             return False
-        return 2 * np.sqrt(nk.displacement_spread2(x, self._x_ref)) <= self.skin
+        largest = nk.largest_displacement2(x, self._x_ref)          # inf where a position is NaN
+        if 2 * np.sqrt(largest) <= self.skin:
+            return True
+        return largest < np.inf and 2 * np.sqrt(nk.displacement_box2(x, self._x_ref)) <= self.skin
 
     def update(self, x: np.ndarray) -> bool:
         """Rebuild the lists if ``x`` made them invalid; returns whether it rebuilt.

@@ -126,8 +126,8 @@ def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
     half = np.arange(400) < 200
     assert not nl.update(x + [0.049, 0.0])          # a translation moves no pair
     assert not nl.update(x + 0.099 * np.outer(half, [1.0, 0.0]))   # relative moves < skin: they hold
-    # displacements (0.049, 0), (0, 0.049), (-0.049, 0): within 0.049 of 0, not of the
-    # bounding box's centre (0, 0.0245), which bounds them by 0.0548: the lists hold
+    # displacements (0.049, 0), (0, 0.049), (-0.049, 0): within 0.049 of 0, the bound that
+    # holds, and not within the bounding box's half-diagonal 0.0548: the lists hold
     third = (np.arange(400) % 3)[:, None]
     assert not nl.update(x + 0.049 * np.where(third == 0, [1.0, 0.0], np.where(third == 1, [0.0, 1.0], [-1.0, 0.0])))
     assert nl.builds == 1
