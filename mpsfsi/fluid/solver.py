@@ -390,12 +390,8 @@ class MPSSolver:
             Default :meth:`stable_dt`.
         guess : ndarray, shape (n,), Pa, optional
             Where the PPE solve starts (original order; the free-surface rows take their
-            fixed values); default the last step's PPE solution, :attr:`ppe_pressure` (its
-            negative values too, which ``clamp_negative_pressure`` takes out of the
-            pressure the particles feel: in the 2D speed case of ``benchmarks/dambreak_2d.py``
-            8.09 AMG-CG iterations per step over 0.3 s against 8.38 from the clamped ones).
-            A strongly coupled step that is taken again from the same state passes the
-            :attr:`ppe_pressure` of its last try.
+            fixed values); default the current pressures. A strongly coupled step that is
+            taken again from the same state passes the :attr:`ppe_pressure` of its last try.
 
         Returns
         -------
@@ -547,7 +543,7 @@ class MPSSolver:
             b[surf] = 0.0
         lap_time("ppe_assembly")
         self.ppe_system = (A, b)
-        start = self._p_ppe if guess is None else guess[self._order]
+        start = self._p if guess is None else guess[self._order]
         x0 = np.where(surf, p_fixed[m], start[m])
         passes = 1
         if P.cavitation and self.frozen is None:
