@@ -124,7 +124,7 @@ def test_capacity_grows_and_lists_are_rebuilt_only_when_needed():
     nl.build(x)                       # the first capacity (8) overflows: it must grow
     assert nl.nbr.shape[1] >= nl.cnt.max()
     half = np.arange(400) < 200
-    assert not nl.update(x + [0.049, 0.0])          # a translation moves no pair
+    assert not nl.update(x + [0.3, 0.0])            # a translation by three skins moves no pair
     assert not nl.update(x + 0.099 * np.outer(half, [1.0, 0.0]))   # relative moves < skin: they hold
     # displacements (0.049, 0), (0, 0.049), (-0.049, 0): within 0.049 of 0, the bound that
     # holds, and not within the bounding box's half-diagonal 0.0548: the lists hold
