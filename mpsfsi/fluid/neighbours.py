@@ -153,9 +153,9 @@ class NeighbourList:
         The lists hold while a bound on |d_i - d_j| is at most ``skin``: twice the largest
         displacement (``neighbour_kernels.largest_displacement2``), and where that exceeds
         the skin the diagonal of the displacements' bounding box
-        (``neighbour_kernels.displacement_box2``). The lists hold until some particle has
-        moved ``skin / 2``, and longer where the particles move alike (water that flows one
-        way beside walls at rest: about twice as long).
+        (``neighbour_kernels.displacement_box2``). The lists hold at least until some
+        particle has moved ``skin / 2``, and longer where the particles move alike (water
+        that flows one way beside walls at rest: up to twice as long).
 
         Parameters
         ----------

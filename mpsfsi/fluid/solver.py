@@ -42,8 +42,8 @@ import time
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from . import operator_kernels as ok
 from . import neighbour_kernels as nk
+from . import operator_kernels as ok
 from . import ppe
 from . import state_kernels as sk
 from .neighbours import NeighbourList
