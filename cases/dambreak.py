@@ -92,9 +92,9 @@ and with the air on eaccbc8 (3,398 steps, 87 s, peak speed 5.26 m/s, front RMS 0
 def scene(p: dict) -> Scene:
     """The scene for resolved parameters ``p``."""
     dim, L, l0 = p["dim"], p["L"], p["l0"]
+    params = MPSParams(l0=l0, dim=dim, **{name: p[name] for name in FLUID})   # checks l0 first
     width = round(p["width"] / l0) * l0
     lo = (0.0, 0.0, 0.0)[:dim]
-    params = MPSParams(l0=l0, dim=dim, **{name: p[name] for name in FLUID})
     tank = Tank(lo, (4 * L, 3 * L, width)[:dim])
     fluid = Fluid(params, (FluidBlock(lo, (L, 2 * L, width)[:dim]),), tank, headroom=p["headroom"])
     back_wall = (0.0, 0.5 * width)[:dim - 1]

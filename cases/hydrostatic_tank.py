@@ -46,14 +46,14 @@ def scene(p: dict) -> Scene:
     """The scene for resolved parameters ``p``."""
     dim, W, H, l0 = p["dim"], p["width"], p["depth"], p["l0"]
     lo = (0.0, 0.0, 0.0)[:dim]
-    top = H + 0.5 * H
-    hi_tank = (W, round(top / l0) * l0, W)[:dim]
     params = MPSParams(l0=l0, dim=dim, rho=p["rho"], courant=p["courant"], dt_max=p["dt_max"],
                        ppe_solver=p["ppe_solver"], gamma=p["gamma"],
                        gradient=p["gradient"], wall_pressure=p["wall_pressure"], shifting=p["shifting"],
                        surface_pressure=p["surface_pressure"], missing_neighbours=p["missing_neighbours"],
                        compressibility=p["compressibility"],
                        compressibility_form=p["compressibility_form"])
+    top = H + 0.5 * H
+    hi_tank = (W, round(top / l0) * l0, W)[:dim]
     fluid = Fluid(params, (FluidBlock(lo, (W, H, W)[:dim]),), Tank(lo, hi_tank),
                   settle=p["settle"], settle_damping=p["settle_damping"])
     mid = (W / 2, H / 2, W / 2)[:dim]

@@ -254,9 +254,9 @@ def build_neighbours(x, dims, reach, short_reach, cell_of, cell_start, sorted_id
 
 
 @njit
-def nearest_distances2(x, nbr, cnt, rows, out):
-    """out[k] = min_j |x_j - x_i|^2 (m2) over the list of particle i = rows[k], inf for an
-    empty list."""
+def nearest_distances2(x, nbr, cnt, rows, among, out):
+    """out[k] = min_j |x_j - x_i|^2 (m2) over the neighbours j of particle i = rows[k] in its
+    list with ``among[j]`` (mask, shape (n,)), inf where there is none."""
     for c in prange(CHUNKS):
         d2 = np.empty(nbr.shape[1])
         lo, hi = chunk(c, len(rows))
@@ -265,7 +265,8 @@ def nearest_distances2(x, nbr, cnt, rows, out):
             list_distances2(x, nbr, cnt, i, d2)
             least = np.inf
             for s in range(U(cnt[i])):
-                least = min(least, d2[s])
+                if among[U(nbr[i, s])]:
+                    least = min(least, d2[s])
             out[k] = least
 
 

@@ -55,10 +55,13 @@ class NeighbourList:
         Number of builds so far.
     """
 
+    MAX_CELLS = 1e8
+    """Most cells of the grid (its cell pointers take 8 bytes each)."""
+
     def __init__(self, lo, hi, radius: float, skin: float = 0.0, reach: int = 3, short_radius: float | None = None):
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
-        if not (radius > 0 and skin >= 0 and reach >= 1 and np.all(hi > lo)):
+        if not (radius > 0 and skin >= 0 and reach >= 1 and np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo))):
             raise ValueError(f"NeighbourList: radius = {radius}, skin = {skin}, reach = {reach}, lo = {lo}, "
                              f"hi = {hi}: need radius > 0, skin >= 0, reach >= 1 and hi > lo")
         self.radius = float(radius)
@@ -70,7 +73,12 @@ class NeighbourList:
         list_radius = self.radius + self.skin
         # cells a hair wider than list_radius / reach, so rounding in the binning never
         # puts a neighbour one cell too far
-        cells = np.maximum(np.floor((hi - lo) / (list_radius / reach * (1 + 1e-9))), 1).astype(np.int64)
+        cells = np.maximum(np.floor((hi - lo) / (list_radius / reach * (1 + 1e-9))), 1)
+        if np.prod(cells) > self.MAX_CELLS:
+            raise ValueError(f"NeighbourList: the box from {lo.tolist()} to {hi.tolist()} m holds {np.prod(cells):.3g} "
+                             f"cells {list_radius / reach:.3g} m wide, more than {self.MAX_CELLS:.3g}: give a smaller "
+                             "box (the solver's domain)")
+        cells = cells.astype(np.int64)
         self.lo = lo
         self.h = (hi - lo) / cells
         # the cells that hold the short lists' radius (a hair more, against the binning's rounding)

@@ -3,6 +3,7 @@ can hold them without loading the solver)."""
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 PPE_SOLVERS = ("amg", "jacobi", "bicgstab")
@@ -10,6 +11,25 @@ PPE_SOLVERS = ("amg", "jacobi", "bicgstab")
 
 def _fail(name: str, value, why: str):
     raise ValueError(f"{name} = {value!r}: {why}")
+
+
+def _real(value) -> bool:
+    """Whether ``value`` is a real number other than NaN (Python's or NumPy's), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and not math.isnan(value)
+
+
+def _integer(value) -> bool:
+    """Whether ``value`` is an integer (Python's or NumPy's), not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+REAL_FIELDS = ("l0", "rho", "nu", "re_grad", "re_lap", "gamma", "alpha", "courant", "dt_max", "ppe_tol", "shifting",
+               "compressibility", "collision_distance", "wall_collision_distance", "restitution", "skin")
+"""The fields of :class:`MPSParams` that take a real number."""
+
+MAX_RADIUS = 20.0
+"""Largest re_grad and re_lap (units of l0): a 3D list of that radius holds some 33,000
+neighbours per particle (the paper's radii are 2.1 and 4.01)."""
 
 
 GRADIENTS = ("paper", "pmin", "corrected")
@@ -194,34 +214,41 @@ class MPSParams:
     skin: float = 0.4
 
     def __post_init__(self):
+        for name in REAL_FIELDS:
+            if not _real(getattr(self, name)):
+                _fail(name, getattr(self, name), "must be a number")
         for name in ("l0", "rho", "re_grad", "re_lap", "alpha", "dt_max", "ppe_tol"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and not math.isnan(value)):
-                _fail(name, value, "must be a number > 0")
-        if not math.isfinite(self.l0):
-            _fail("l0", self.l0, "must be finite")
-        if self.dim not in (2, 3):
+            if not getattr(self, name) > 0:
+                _fail(name, getattr(self, name), "must be a number > 0")
+        for name in ("l0", "rho", "alpha"):
+            if not math.isfinite(getattr(self, name)):
+                _fail(name, getattr(self, name), "must be finite")
+        if not (_integer(self.dim) and self.dim in (2, 3)):
             _fail("dim", self.dim, "must be 2 or 3")
         if not (self.nu >= 0 and math.isfinite(self.nu)):
             _fail("nu", self.nu, "must be a finite number >= 0")
-        if self.re_grad <= 1 or self.re_lap <= 1:
-            _fail("re_grad" if self.re_grad <= 1 else "re_lap", min(self.re_grad, self.re_lap),
-                  "radii (in units of l0) must exceed 1 to reach the nearest neighbours")
+        for name in ("re_grad", "re_lap"):
+            if not 1 < getattr(self, name) <= MAX_RADIUS:
+                _fail(name, getattr(self, name), f"radii (in units of l0) must exceed 1 to reach the nearest "
+                      f"neighbours and be at most {MAX_RADIUS:g}")
         if not 0 <= self.gamma <= 1:
             _fail("gamma", self.gamma, "must lie in [0, 1] (the paper uses 0.01)")
-        beta, interior = self.surface_thresholds
+        pair = self.surface_thresholds
+        if not (isinstance(pair, (tuple, list)) and len(pair) == 2 and all(_real(t) for t in pair)):
+            _fail("surface_thresholds", pair, "must be two numbers (beta, interior)")
+        beta, interior = pair
         if not 0 < beta <= interior <= 1:
             _fail("surface_thresholds", self.surface_thresholds, "need 0 < beta <= interior <= 1")
         if not 0 < self.courant <= 1:
             _fail("courant", self.courant, "must lie in (0, 1]")
         if self.ppe_solver not in PPE_SOLVERS:
             _fail("ppe_solver", self.ppe_solver, f"must be one of {', '.join(PPE_SOLVERS)}")
-        if self.ppe_tol >= 1:
-            _fail("ppe_tol", self.ppe_tol, "a relative residual must be < 1")
-        if not (isinstance(self.ppe_maxiter, int) and self.ppe_maxiter >= 1):
-            _fail("ppe_maxiter", self.ppe_maxiter, "must be an integer >= 1")
-        if not (isinstance(self.amg_reuse, int) and self.amg_reuse >= 1):
-            _fail("amg_reuse", self.amg_reuse, "must be an integer >= 1")
+        if not 1e-15 <= self.ppe_tol < 1:
+            _fail("ppe_tol", self.ppe_tol, "a relative residual must be < 1 and at least 1e-15 (below it the "
+                  "solve's round-off decides)")
+        for name in ("ppe_maxiter", "amg_reuse", "resort_interval"):
+            if not (_integer(getattr(self, name)) and getattr(self, name) >= 1):
+                _fail(name, getattr(self, name), "must be an integer >= 1")
         if self.wall_pressure not in WALL_PRESSURES:
             _fail("wall_pressure", self.wall_pressure, f"must be one of {', '.join(WALL_PRESSURES)}")
         if self.wall_source not in WALL_SOURCES:
@@ -241,8 +268,7 @@ class MPSParams:
         for name in ("clamp_negative_pressure", "cavitation", "collision"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "must be True or False")
-        number = isinstance(self.shifting, (int, float)) and not isinstance(self.shifting, bool)
-        if not (number and 0 <= self.shifting <= 0.1):
+        if not 0 <= self.shifting <= 0.1:
             _fail("shifting", self.shifting, "must be a number in [0, 0.1] (1e-3 delays the corrected "
                   "gradient's checkerboard; larger values move the particles more than the flow does)")
         if not (self.compressibility >= 0 and math.isfinite(self.compressibility)):
@@ -252,7 +278,5 @@ class MPSParams:
                 _fail(name, getattr(self, name), "must lie in (0, 1) (units of l0)")
         if not 0 <= self.restitution <= 1:
             _fail("restitution", self.restitution, "must lie in [0, 1]")
-        if not (isinstance(self.resort_interval, int) and self.resort_interval >= 1):
-            _fail("resort_interval", self.resort_interval, "must be an integer >= 1")
         if not (self.skin >= 0 and math.isfinite(self.skin)):
             _fail("skin", self.skin, "must be a finite number >= 0 (units of l0)")

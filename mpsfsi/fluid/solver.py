@@ -36,7 +36,9 @@ the caller's original order.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
+import numbers
 import time
 
 import numpy as np
@@ -49,7 +51,7 @@ from . import state_kernels as sk
 from .neighbours import NeighbourList
 from .operators import lattice_constants
 from .params import MPSParams, _fail
-from .particles import FLUID, KIND_NAMES, MOVING, MOVING_KINDS, PPE_KINDS, WALL, Particles
+from .particles import FLUID, GHOST, KIND_NAMES, MOVING, MOVING_KINDS, PPE_KINDS, WALL, Particles
 
 
 def _one_blas_thread(method):
@@ -98,9 +100,11 @@ class MPSSolver:
     Raises
     ------
     ValueError
-        A bad input: dimensions, gravity or domain, no fluid, or fluid particles that lie
-        at another spacing than ``params.l0`` (their median distance to the nearest
-        particle outside :attr:`SPACING` l0, on the lists that the constructor builds).
+        A bad input: dimensions, gravity or domain, no fluid, a position, velocity or
+        pressure that is not finite, fluid or wall particles that lie at another spacing
+        than ``params.l0`` (their median distance to the nearest particle outside
+        :attr:`SPACING` l0, on the lists that the constructor builds), particles that
+        overlap (:attr:`OVERLAP`) or fluid that no wall holds up against gravity.
 
     Attributes
     ----------
@@ -136,6 +140,12 @@ class MPSSolver:
             _fail("params.dim", params.dim, f"the particles are {particles.dim}-dimensional")
         if particles.count(FLUID) == 0:
             _fail("particles", f"{particles.n} particles", "there is no fluid particle")
+        for name, unit in (("x", "m"), ("v", "m/s"), ("p", "Pa")):
+            value = getattr(particles, name)
+            bad = ~np.isfinite(value.reshape(particles.n, -1)).all(axis=1)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                _fail(f"particles.{name}[{k}]", value[k].tolist(), f"must be finite ({unit})")
         dim, l0 = params.dim, params.l0
         self.params = params
         self.gravity = np.zeros(dim)
@@ -153,8 +163,8 @@ class MPSSolver:
             hi[1] += hi[1] - lo[1]
         else:
             lo, hi = (np.asarray(b, dtype=np.float64) for b in domain)
-            if lo.shape != (dim,) or hi.shape != (dim,) or np.any(hi <= lo):
-                _fail("domain", domain, f"must be (lo, hi) with {dim} coordinates each and hi > lo")
+            if lo.shape != (dim,) or hi.shape != (dim,) or not np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)):
+                _fail("domain", domain, f"must be (lo, hi) with {dim} finite coordinates each and hi > lo (m)")
             outside = np.flatnonzero(np.any((particles.x < lo) | (particles.x > hi), axis=1))
             if outside.size:
                 _fail("domain", domain, f"particle {outside[0]} at {particles.x[outside[0]].tolist()} is outside")
@@ -188,26 +198,81 @@ class MPSSolver:
                                   ppe.amg_strength(self.lap.n0))
         self._index_kinds()
         self.build_lists(self._x)
-        self._check_spacing()
+        self._check_seeding()
 
     SPACING = (0.7, 1.4)
-    """Bounds, in units of ``params.l0``, on the fluid particles' median distance to their
-    nearest particle: outside them the particles were seeded at another spacing than the
-    l0 that the kernels' radii and n0 are taken from."""
+    """Bounds, in units of ``params.l0``, on the median distance of the fluid particles to
+    their nearest particle and of the fixed walls' (wall and ghost particles) to their nearest
+    fixed wall particle: outside them the particles were seeded at another spacing than the l0
+    that the kernels' radii and n0 are taken from (and water leaks through a coarser wall)."""
 
-    def _check_spacing(self) -> None:
-        """Raise a ValueError where the fluid particles' spacing is not ``params.l0``."""
+    OVERLAP = 0.6
+    """Distance (l0) under which a fluid particle and its nearest particle, or a fixed wall
+    particle and its nearest fixed wall particle, overlap at the start: a fluid block
+    reaching into a wall, two blocks or tanks seeded over one another (a lattice shifted
+    by l0 / 2 over another is 0.5 l0 from it). A median distance under half of it is such an
+    overlap too, not another spacing."""
+
+    def _check_seeding(self) -> None:
+        """Raise a ValueError, naming the particles, where the initial particles lie at another
+        spacing than ``params.l0`` (:attr:`SPACING`), overlap (:attr:`OVERLAP`) or hold fluid
+        that no wall supports against gravity (:meth:`_unsupported`)."""
         l0 = self.params.l0
-        nearest = np.empty(len(self._fluid))
-        nk.nearest_distances2(self._x, self._list.nbr, self._list.cnt, self._fluid, nearest)
-        if len(nearest) < 2:
-            return
-        spacing = float(np.sqrt(np.median(nearest)))        # inf: beyond the lists' radius
-        if not self.SPACING[0] * l0 <= spacing <= self.SPACING[1] * l0:
-            apart = (f"{spacing:.4g} m apart (median distance to the nearest particle), {spacing / l0:.3g} l0"
-                     if np.isfinite(spacing) else f"more than {self._list.radius + self._list.skin:.4g} m apart")
-            _fail("params.l0", l0, f"the fluid particles lie {apart}: seed them at the spacing l0, or set l0 to "
-                  "their spacing")
+        fixed = np.isin(self._kind, (WALL, GHOST))
+        groups = []
+        for what, rows, among in (("fluid", self._fluid, np.ones(len(fixed), np.bool_)),
+                                  ("wall", np.flatnonzero(fixed & self._list.listed), fixed)):
+            nearest = np.empty(len(rows))
+            nk.nearest_distances2(self._x, self._list.nbr, self._list.cnt, rows, among, nearest)
+            groups.append((rows, among, nearest))
+            if len(nearest) < 2:
+                continue
+            spacing = float(np.sqrt(np.median(nearest)))        # inf: beyond the lists' radius
+            if not self.SPACING[0] * l0 <= spacing <= self.SPACING[1] * l0 and spacing > self.OVERLAP * l0 / 2:
+                apart = (f"{spacing:.4g} m apart (median distance to the nearest particle), {spacing / l0:.3g} l0"
+                         if np.isfinite(spacing) else f"more than {self._list.radius + self._list.skin:.4g} m apart")
+                _fail("params.l0", l0, f"the {what} particles lie {apart}: seed them at the spacing l0, or set l0 "
+                      "to their spacing")
+        for rows, among, nearest in groups:
+            close = np.flatnonzero(nearest < (self.OVERLAP * l0) ** 2)
+            if close.size:
+                i = int(rows[close[0]])
+                listed = self._list.nbr[i, :self._list.cnt[i]]
+                listed = listed[among[listed]]
+                j = int(listed[np.argmin(np.sum((self._x[listed] - self._x[i]) ** 2, axis=1))])
+                _fail(f"particles.x[{i}]", self._x[i].tolist(),
+                      f"this {KIND_NAMES[int(self._kind[i])]} particle lies {math.sqrt(nearest[close[0]]):.3g} m "
+                      f"from {KIND_NAMES[int(self._kind[j])]} particle {j} at {self._x[j].tolist()}, under "
+                      f"{self.OVERLAP} l0: the particles overlap (a fluid block reaching into a wall, two blocks "
+                      "or tanks over one another); seed each region once")
+        falling = self._unsupported()
+        if falling.size:
+            i = int(falling[0])
+            _fail(f"particles.x[{i}]", self._x[i].tolist(),
+                  f"this fluid particle ({falling.size} of {len(self._fluid)}) has no wall, ghost or moving-"
+                  f"boundary particle below it along gravity {self.gravity.tolist()}: it would fall out of the "
+                  "domain; place the fluid inside a tank (fluid_block(..., tank=...)) or pass gravity = 0")
+
+    def _unsupported(self) -> np.ndarray:
+        """The fluid particles (indices) with no other particle than fluid below them along
+        gravity: in their column across gravity, l0 wide, and the columns beside it. None
+        without gravity."""
+        g = float(np.linalg.norm(self.gravity))
+        if g == 0:
+            return np.empty(0, np.int64)
+        down = self.gravity / g
+        across = np.linalg.svd(down[None, :])[2][1:]            # an orthonormal basis normal to gravity
+        cols = np.rint(self._x @ across.T / self.params.l0).astype(np.int64)
+        cols -= cols.min(axis=0) - 1                            # >= 1, so that the columns beside fit too
+        shape = tuple(cols.max(axis=0) + 2)
+        depth = self._x @ down
+        solid = np.flatnonzero(self._kind != FLUID)
+        deepest = np.full(int(np.prod(shape)), -np.inf)
+        for offset in itertools.product((-1, 0, 1), repeat=len(shape)):
+            keys = np.ravel_multi_index(tuple((cols[solid] + offset).T), shape)
+            np.maximum.at(deepest, keys, depth[solid])
+        fluid = self._fluid
+        return fluid[deepest[np.ravel_multi_index(tuple(cols[fluid].T), shape)] <= depth[fluid]]
 
     # --- state in the caller's order -------------------------------------------
 
@@ -387,7 +452,8 @@ class MPSSolver:
         Parameters
         ----------
         dt : float, s, optional
-            Default :meth:`stable_dt`.
+            Default :meth:`stable_dt`; at most the step of Courant number 1 (Eq 20, the
+            speed of :meth:`stable_dt`).
         guess : ndarray, shape (n,), Pa, optional
             Where the PPE solve starts (original order; the free-surface rows take their
             fixed values); default the current pressures. A strongly coupled step that is
@@ -405,14 +471,23 @@ class MPSSolver:
         Raises
         ------
         ValueError
-            A NaN or a particle outside the domain after the step.
+            A bad ``dt`` or ``guess``; a NaN or a particle outside the domain after the step.
         ppe.PPEConvergenceError
             The pressure solve missed its tolerance.
         """
         P = self.params
-        dt = self.stable_dt() if dt is None else dt
-        if not (isinstance(dt, (int, float)) and 0 < dt < math.inf):
+        if dt is None:
+            dt = self.stable_dt()
+            if dt == math.inf:
+                _fail("dt", dt, "the fluid sets no limit on its step (at rest, without gravity or viscosity): "
+                      "pass dt or set params.dt_max")
+        if not (isinstance(dt, numbers.Real) and 0 < dt < math.inf):
             _fail("dt", dt, "must be a finite number > 0 (s)")
+        speed = max(self.max_speed(), self._u_fall)
+        if dt * speed > P.l0:
+            _fail("dt", dt, f"moves the fluid by {dt * speed / P.l0:.3g} l0 in one step ({speed:.3g} m/s, the fastest "
+                  "particle or the free fall over the fluid's height): above Courant number 1 (Eq 20); take "
+                  f"dt <= {P.courant * P.l0 / speed:.3g} s (params.courant = {P.courant})")
         if guess is not None:
             guess = np.asarray(guess, dtype=np.float64)
             if guess.shape != self._p.shape:
@@ -656,9 +731,13 @@ class MPSSolver:
 
         Raises
         ------
-        ValueError, ppe.PPEConvergenceError
+        ValueError
+            ``t_end`` not a finite time from ``time`` on; as :meth:`step`.
+        ppe.PPEConvergenceError
             As :meth:`step`.
         """
+        if not (isinstance(t_end, numbers.Real) and self.time <= t_end < math.inf):
+            _fail("t_end", t_end, f"must be a finite time (s) from the solver's time {self.time:.6g} s on")
         while self.time < t_end * (1 - 1e-12):
             info = self.step(self.next_dt(t_end))
             if callback is not None:
@@ -684,7 +763,7 @@ class MPSSolver:
         float, s
         """
         remaining = t_end - self.time
-        return remaining / math.ceil(remaining / min(self.stable_dt(), limit) - 1e-9)
+        return remaining / max(1, math.ceil(remaining / min(self.stable_dt(), limit) - 1e-9))
 
     def settle(self, duration: float, damping_time: float, dt: float, callback=None) -> int:
         """Let the fluid come to rest against its boundaries, then restart the clock at 0.

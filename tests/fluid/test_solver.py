@@ -45,6 +45,11 @@ def tank_with_water(dim, l0, width, depth, height):
     ("compressibility_form", "relative", "compressibility_form = 'relative'"),
     ("wall_friction", "slip", "wall_friction = 'slip'"),
     ("missing_neighbours", "vacuum", "missing_neighbours = 'vacuum'"),
+    ("dim", 2.0, "dim = 2.0"), ("nu", "1e-6", "nu = '1e-6': must be a number"), ("gamma", None, "gamma = None"),
+    ("re_lap", math.inf, "re_lap = inf"), ("re_grad", 1e6, "re_grad = 1000000.0"), ("rho", math.inf, "rho = inf"),
+    ("surface_thresholds", 0.8, "surface_thresholds = 0.8: must be two numbers"),
+    ("surface_thresholds", ("a", "b"), "surface_thresholds = \\('a', 'b'\\): must be two numbers"),
+    ("ppe_tol", 1e-17, "ppe_tol = 1e-17"), ("ppe_maxiter", True, "ppe_maxiter = True"), ("l0", True, "l0 = True"),
 ])
 def test_bad_parameters(field, value, match):
     kwargs = {"l0": 0.01, field: value}
@@ -55,6 +60,36 @@ def test_bad_parameters(field, value, match):
 def test_the_law_of_the_wall_needs_a_viscosity():
     with pytest.raises(ValueError, match="nu = 0.0: must be > 0 with wall_friction = 'log-law'"):
         MPSParams(l0=0.01, nu=0.0, wall_friction="log-law")
+
+
+def test_numpy_numbers_are_parameters():
+    P = MPSParams(l0=np.float32(0.02), dim=np.int64(2), ppe_maxiter=np.int64(50))
+    assert P.dim == 2 and P.ppe_maxiter == 50
+
+
+def test_overlapping_misspaced_or_unsupported_particles_are_refused():
+    """The seeding mistakes that ran silently or failed steps later with advice about the Courant number."""
+    l0, box = 0.02, ((0.0, 0.0), (0.1, 0.1))
+    P = MPSParams(l0=l0, dim=2)
+    tank, water = box_tank(*box, l0), fluid_block(box[0], (0.06, 0.06), l0, tank=box)
+    into_wall = fluid_block((-2 * l0, 0.0), (0.06, 0.06), l0)             # its first columns on the wall's lattice
+    with pytest.raises(ValueError, match=r"this fluid particle lies \S+ m from (wall|ghost) particle \d+ .* overlap"):
+        MPSSolver(Particles.concatenate(tank, into_wall), P)
+    beside = fluid_block((0.04, 0.0), (0.1, 0.06), l0, tank=box)          # its first column on the water's last
+    with pytest.raises(ValueError, match=r"this fluid particle lies 0 m from fluid particle \d+ .* overlap"):
+        MPSSolver(Particles.concatenate(tank, water, beside), P)
+    with pytest.raises(ValueError, match=r"this (wall|ghost) particle lies 0 m from (wall|ghost) particle \d+ .* overlap"):
+        MPSSolver(Particles.concatenate(tank, box_tank((0.0, 0.0), (0.1, 0.12), l0), water), P)
+    coarse = box_tank((0.0, 0.0), (0.12, 0.12), 2 * l0)
+    with pytest.raises(ValueError, match=r"params.l0 = 0.02: the wall particles lie 0.04 m apart .* 2 l0"):
+        MPSSolver(Particles.concatenate(coarse, fluid_block((0.0, 0.0), (0.12, 0.06), l0)), P)
+    with pytest.raises(ValueError, match=r"this fluid particle \(9 of 9\) has no wall, ghost or moving-boundary "
+                                         r"particle below it along gravity \[0.0, -9.81\]"):
+        MPSSolver(fluid_block((0.0, 0.0), (0.06, 0.06), l0), P)
+    with pytest.raises(ValueError, match=r"this fluid particle \(9 of 9\) has no wall"):
+        MPSSolver(Particles.concatenate(tank, fluid_block((0.2, 0.0), (0.26, 0.06), l0)), P)
+    MPSSolver(fluid_block((0.0, 0.0), (0.06, 0.06), l0), P, gravity=(0.0, 0.0))     # nothing falls
+    MPSSolver(Particles.concatenate(tank, water), P, gravity=(9.81, 0.0))          # the side wall holds it
 
 
 def test_bad_solver_inputs():
@@ -73,6 +108,35 @@ def test_bad_solver_inputs():
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(1e-3, guess=np.zeros(3))
     with pytest.raises(ValueError, match="guess\\[5\\] = nan"):
         MPSSolver(parts, MPSParams(l0=0.02, dim=2)).step(1e-3, guess=np.where(np.arange(parts.n) == 5, np.nan, 0.0))
+    for bad in (((-math.inf, -1.0), (1.0, 1.0)), ((math.nan, math.nan), (1.0, 1.0))):
+        with pytest.raises(ValueError, match="domain = .*: must be .* finite coordinates"):
+            MPSSolver(parts, MPSParams(l0=0.02, dim=2), domain=bad)
+    with pytest.raises(ValueError, match=r"holds 4.63e\+09 cells .* give a smaller box"):
+        MPSSolver(parts, MPSParams(l0=0.02, dim=2), domain=((-1e3, -1e3), (1e3, 1e3)))
+    parts.x[7] = [np.inf, 0.0]
+    with pytest.raises(ValueError, match=r"particles.x\[7\] = \[inf, 0.0\]: must be finite"):
+        MPSSolver(parts, MPSParams(l0=0.02, dim=2))
+
+
+def test_steps_and_runs_outside_their_range_are_refused():
+    parts = tank_with_water(2, 0.02, 0.1, 0.06, 0.1)
+    solver = MPSSolver(parts, MPSParams(l0=0.02, dim=2))
+    limit = 0.02 / math.sqrt(2 * 9.81 * 0.06)           # l0 / the free fall over the water's height (0.04 m) plus l0
+    with pytest.raises(ValueError, match=r"dt = 0.05: moves the fluid by 2.71 l0 .* Courant number 1"):
+        solver.step(0.05)
+    solver.step(0.9 * limit)
+    solver.run(0.03)
+    for t_end in (0.02, math.nan, math.inf, "0.1"):
+        with pytest.raises(ValueError, match="t_end = .*: must be a finite time"):
+            solver.run(t_end)
+    steps = solver.n_steps
+    solver.run(solver.time + 1e-12)                     # one tiny step, not a division by zero
+    assert solver.n_steps == steps + 1
+    at_rest = MPSSolver(parts, MPSParams(l0=0.02, dim=2, nu=0.0), gravity=(0.0, 0.0))
+    with pytest.raises(ValueError, match="dt = inf: the fluid sets no limit on its step"):
+        at_rest.step()
+    at_rest.run(0.01)                                   # one step to t_end: nothing moves
+    assert at_rest.n_steps == 1 and np.array_equal(at_rest.particles.x, parts.x)
 
 
 @pytest.mark.parametrize("l0, match", [
@@ -449,14 +513,20 @@ def test_nan_and_escape_are_reported():
     parts = tank_with_water(2, l0, 0.1, 0.06, 0.1)
     k = int(parts.indices(FLUID)[0])      # the lowest index: the first NaN once it spreads to neighbours
     parts.v[k] = [np.nan, 0.0]
-    with pytest.raises(ValueError, match=f"fluid particle {k} .*NaN.*Courant number"):
-        MPSSolver(parts, MPSParams(l0=l0, dim=2)).step(1e-3)
+    with pytest.raises(ValueError, match=rf"particles.v\[{k}\] = \[nan, 0.0\]: must be finite"):
+        MPSSolver(parts, MPSParams(l0=l0, dim=2))
     parts.v[k] = 0.0
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2))
+    solver._v[k] = [np.nan, 0.0]          # a NaN that arises in a run (the particles are not re-sorted yet)
+    with pytest.raises(ValueError, match=f"step 1 .*fluid particle {k} .*NaN.*Courant number"):
+        solver.step(1e-3)
     top = int(parts.indices(FLUID)[-1])
     parts.v[top] = [0.0, 50.0]                                                 # shoots out of the open top
     lo, hi = parts.x.min(0), parts.x.max(0) + 0.05
-    with pytest.raises(ValueError, match=f"step 1 .*fluid particle {top} .*left the domain"):
-        MPSSolver(parts, MPSParams(l0=l0, dim=2), domain=(lo, hi)).step(2e-3)
+    solver = MPSSolver(parts, MPSParams(l0=l0, dim=2), domain=(lo, hi))
+    with pytest.raises(ValueError, match=rf"step \d+ .*fluid particle {top} .*left the domain"):
+        for _ in range(20):
+            solver.step(0.95 * l0 / 50.0)                                      # Courant number 0.95
 
 
 def test_energies_and_time_step():
