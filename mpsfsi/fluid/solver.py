@@ -209,7 +209,7 @@ class MPSSolver:
     OVERLAP = 0.6
     """Distance (l0) under which a fluid particle and its nearest particle, or a fixed wall
     particle and its nearest fixed wall particle, overlap at the start: a fluid block
-    reaching into a wall, two blocks or tanks seeded over one another (a lattice shifted
+    reaching into a wall, two blocks, walls or tanks seeded over one another (a lattice shifted
     by l0 / 2 over another is 0.5 l0 from it). A median distance under half of it is such an
     overlap too, not another spacing."""
 
@@ -243,7 +243,7 @@ class MPSSolver:
                 _fail(f"particles.x[{i}]", self._x[i].tolist(),
                       f"this {KIND_NAMES[int(self._kind[i])]} particle lies {math.sqrt(nearest[close[0]]):.3g} m "
                       f"from {KIND_NAMES[int(self._kind[j])]} particle {j} at {self._x[j].tolist()}, under "
-                      f"{self.OVERLAP} l0: the particles overlap (a fluid block reaching into a wall, two blocks "
+                      f"{self.OVERLAP} l0: the particles overlap (a fluid block reaching into a wall, two blocks, walls "
                       "or tanks over one another); seed each region once")
         falling = self._unsupported()
         if falling.size:
