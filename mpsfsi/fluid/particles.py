@@ -53,12 +53,13 @@ class Particles:
         if self.x.ndim != 2 or self.x.shape[1] not in (2, 3):
             raise ValueError(f"particles.x has shape {self.x.shape}: must be (n, 2) or (n, 3)")
         n = len(self.x)
-        self.kind = np.ascontiguousarray(self.kind, dtype=np.int8)
-        if self.kind.shape != (n,):
-            raise ValueError(f"particles.kind has shape {self.kind.shape}: must be ({n},)")
-        unknown = np.setdiff1d(self.kind, list(KIND_NAMES))
+        kind = np.asarray(self.kind)
+        if kind.shape != (n,):
+            raise ValueError(f"particles.kind has shape {kind.shape}: must be ({n},)")
+        unknown = np.setdiff1d(kind, list(KIND_NAMES))      # before the cast, which would wrap 257 to 1
         if unknown.size:
             raise ValueError(f"particles.kind contains {unknown.tolist()}: known kinds are {KIND_NAMES}")
+        self.kind = np.ascontiguousarray(kind, dtype=np.int8)
         self.v = np.zeros_like(self.x) if self.v is None else np.ascontiguousarray(self.v, dtype=np.float64)
         self.p = np.zeros(n) if self.p is None else np.ascontiguousarray(self.p, dtype=np.float64)
         if self.v.shape != self.x.shape:

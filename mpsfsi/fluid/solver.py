@@ -329,6 +329,11 @@ class MPSSolver:
             _fail("set_moving", (x.shape, v.shape), f"positions and velocities must both have shape {shape}")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             _fail("set_moving", "x, v", "contain NaN or infinite values")
+        lo, hi = self.domain
+        outside = np.flatnonzero(np.any((x < lo) | (x > hi), axis=1))
+        if outside.size:
+            _fail("set_moving", f"x[{outside[0]}] = {x[outside[0]].tolist()}",
+                  f"outside the domain [{lo.tolist()}, {hi.tolist()}]")
         inverse = np.empty_like(self._order)
         inverse[self._order] = np.arange(len(self._order))
         k = inverse[self._moving_ids]
@@ -381,9 +386,10 @@ class MPSSolver:
         """Largest time step allowed, s.
 
         The CFL condition of Eq 20, dt <= C l0 / u_max, where u_max is the speed of the
-        fastest fluid particle but at least sqrt(2 |g| H), the speed of a free fall over
-        the initial height H of the fluid (so that a fluid starting at rest does not
-        take a first step far longer than its flow will allow); bounded by half the
+        fastest fluid particle (:meth:`_cfl_speed`) but at least sqrt(2 |g| H), the
+        speed of a free fall over the initial height H of the fluid (so that a fluid
+        starting at rest does not take a first step far longer than its flow will
+        allow); bounded by half the
         stability limit lambda / (2 D nu) of the explicit viscous term (Eq 6) and by
         ``dt_max``.
 
@@ -393,11 +399,18 @@ class MPSSolver:
             The time step.
         """
         P = self.params
-        u = max(self.max_speed(), self._u_fall)
+        u = self._cfl_speed()
         dt = P.courant * P.l0 / u if u > 0 else math.inf
         if P.nu > 0:
             dt = min(dt, self.lap.lam / (4 * P.dim * P.nu))
         return min(dt, P.dt_max)
+
+    def _cfl_speed(self) -> float:
+        """The speed of Eq 20, m/s: of the fastest fluid particle, at least that of the free
+        fall over the fluid's initial height. Not the moving boundaries': a structure that
+        the coupling drives unstable would stop the run with a CFL error before the
+        coupling's diagnosis of its added-mass instability."""
+        return max(self.max_speed(), self._u_fall)
 
     # --- the step ------------------------------------------------------------------
 
@@ -483,7 +496,7 @@ class MPSSolver:
                       "pass dt or set params.dt_max")
         if not (isinstance(dt, numbers.Real) and 0 < dt < math.inf):
             _fail("dt", dt, "must be a finite number > 0 (s)")
-        speed = max(self.max_speed(), self._u_fall)
+        speed = self._cfl_speed()
         if dt * speed > P.l0:
             _fail("dt", dt, f"moves the fluid by {dt * speed / P.l0:.3g} l0 in one step ({speed:.3g} m/s, the fastest "
                   "particle or the free fall over the fluid's height): above Courant number 1 (Eq 20); take "

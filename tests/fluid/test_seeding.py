@@ -62,5 +62,8 @@ def test_particles_container():
     np.testing.assert_array_equal(p.indices(FLUID), np.arange(t.n, p.n))
     with pytest.raises(ValueError, match="particles.kind contains \\[7\\]"):
         Particles(np.zeros((2, 2)), np.array([0, 7]))
+    for kind in (257, 1.7):                                  # not wrapped or rounded to a wall (1)
+        with pytest.raises(ValueError, match=f"particles.kind contains \\[{kind}\\]"):
+            Particles(np.zeros((2, 2)), np.array([0, kind]))
     with pytest.raises(ValueError, match="particles.x has shape"):
         Particles(np.zeros((2, 4)), np.zeros(2))

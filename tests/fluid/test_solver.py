@@ -506,6 +506,9 @@ def test_moving_boundary_particles():
     np.testing.assert_array_equal(solver.particles.v[moving], v)
     with pytest.raises(ValueError, match="set_moving"):
         solver.set_moving(parts.x[moving][1:], v[1:])
+    far = parts.x[moving] + [0.0, 10.0]
+    with pytest.raises(ValueError, match=r"set_moving = 'x\[0\] = \[0.11, 10.13\]': outside the domain"):
+        solver.set_moving(far, v)
 
 
 def test_nan_and_escape_are_reported():
