@@ -216,7 +216,7 @@ class _Recorder:
                 self.writers[name].frames = list(frames)
 
     def columns(self, keep) -> dict:
-        keys = [k for k in self.rows[0] if k != "t" and keep(k)]
+        keys = [k for k in self.rows[0] if k != "t" and keep(k)] if self.rows else []   # none before the first sample
         return {k: np.array([r.get(k, np.nan) for r in self.rows]) for k in keys}
 
 
@@ -363,6 +363,7 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         elif out is not None:
             from mpsfsi.io.checkpoint import clear_checkpoints
 
+            _check_no_unfinished_run(out)
             clear_checkpoints(out)
         try:
             with run.interruptible(), _blas_threads(model):
@@ -376,6 +377,26 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
         run.checkpoint()
         wall_before = run.wall_before
     return _result(scene, model, rec, wall_before + time.perf_counter() - t0, steps)
+
+
+def _check_no_unfinished_run(out: Path) -> None:
+    """Raise a ValueError where ``out`` holds the checkpoint of a run that did not reach its
+    t_end (or one that cannot be read): a new run there would delete it."""
+    from mpsfsi.io.checkpoint import latest_checkpoint, read_header
+
+    latest = latest_checkpoint(out)
+    if latest is None:
+        return
+    try:
+        header = read_header(latest)
+        at, end = header["time"], header.get("t_end", math.inf)    # no t_end in older headers: unfinished
+    except Exception:                                               # a truncated file, another format
+        at, end = math.nan, math.inf
+    if not at >= end * (1 - 1e-9):
+        raise ValueError(f"out = {str(out)!r}: {latest.name} holds a run that did not finish (t = {at:.6g} s of "
+                         f"t_end = {end:g} s), which a new run there would delete; continue it with `mpsfsi run "
+                         f"--resume {out}` (or simulate(..., resume=...)), or remove that folder (a run that stopped "
+                         "on an error) or write elsewhere (--out)")
 
 
 def _settle(model: Model, progress: bool) -> None:
@@ -480,7 +501,7 @@ class _Run:
         m = self.model
         t = m.fluid.time if m.fluid is not None else next(iter(m.structures.values())).time
         return {"format": 1, "meta": self.meta, "loop": self.loop, "sizes": self.model.sizes,
-                "dt": self.model.scene.dt, "position": self.position, "time": t,
+                "dt": self.model.scene.dt, "position": self.position, "time": t, "t_end": self.model.scene.t_end,
                 "wall_time": self.wall_before + time.perf_counter() - self.t0, "versions": versions()}
 
     def checkpoint(self) -> Path | None:
@@ -517,6 +538,9 @@ class _Run:
         theirs = {k: header[k] for k in mine}
         if theirs != mine:
             raise ValueError(f"resume = {str(path)!r}: written by another scene ({theirs}, this one: {mine})")
+        if header["time"] > self.model.scene.t_end * (1 + 1e-9):
+            raise ValueError(f"scene.t_end = {self.model.scene.t_end:g}: the run in {str(path)!r} is at t = "
+                             f"{header['time']:.6g} s already; give a later t_end to run on")
         self.wall_before = header["wall_time"]
 
     @contextmanager

@@ -680,6 +680,10 @@ class Scene:
         for name in ("output_interval", "frame_interval"):
             if getattr(self, name) < 0:
                 _fail(f"scene.{name}", getattr(self, name), "must be >= 0")
+        probe_names = [p.name for p in self.probes]
+        for name in probe_names:
+            if not (isinstance(name, str) and name) or probe_names.count(name) > 1:
+                _fail("scene.probes", probe_names, f"probe names must be unique, non-empty strings (not {name!r})")
         for p in self.probes:
             if isinstance(p, (PointProbe, InterfaceProbe, SectionProbe)):
                 _one_of(f"probe {p.name}.body", p.body, names)
@@ -687,8 +691,8 @@ class Scene:
                 _fail(f"probe {p.name}", type(p).__name__, "a fluid probe needs a fluid in the scene")
             elif isinstance(p, LeakProbe):
                 _one_of(f"probe {p.name}.body", p.body, [b.name for b in self.bodies if b.wetted])
-            elif isinstance(p, PressureProbe):
-                _vector(f"probe {p.name}.point", p.point, self.fluid.dim)
+            else:
+                self._check_fluid_probe(p)
         boxes = [b for b in self.bodies if isinstance(b.mesh, BoxMesh)]
         for i, a in enumerate(boxes):
             for b in boxes[i + 1:]:
@@ -700,6 +704,28 @@ class Scene:
                 self._check_body_clear_of_water(b)
                 if b.wetted:
                     self._check_wall_model_seals(b)
+
+    def _check_fluid_probe(self, p) -> None:
+        """A pressure probe's point, a height gauge and a floor height inside the tank (its
+        inner box), a pressure probe's point outside the rigid walls."""
+        dim, tank = self.fluid.dim, self.fluid.tank
+        if isinstance(p, PressureProbe):
+            _vector(f"probe {p.name}.point", p.point, dim)
+            if not all(lo <= c <= hi for c, lo, hi in zip(p.point, tank.lo, tank.hi)):
+                _fail(f"probe {p.name}.point", p.point, f"must lie inside the tank, {tank.lo} to {tank.hi}")
+            for i, w in enumerate(self.fluid.walls):
+                if all(lo < c < hi for c, lo, hi in zip(p.point, w.lo, w.hi)):
+                    _fail(f"probe {p.name}.point", p.point, f"lies inside fluid.walls[{i}]; place it in the water")
+        if isinstance(p, HeightProbe):
+            _vector(f"probe {p.name}.gauge", p.gauge, dim - 1)
+            across = [(tank.lo[0], tank.hi[0])] + ([(tank.lo[2], tank.hi[2])] if dim == 3 else [])
+            if not all(lo <= c <= hi for c, (lo, hi) in zip(p.gauge, across)):
+                _fail(f"probe {p.name}.gauge", p.gauge, "must lie across the tank (x in 2D, (x, z) in 3D)")
+        if isinstance(p, (FrontProbe, HeightProbe)):
+            _vector(f"probe {p.name}.y_floor", (p.y_floor,), 1)
+            if not tank.lo[1] <= p.y_floor < tank.hi[1]:
+                _fail(f"probe {p.name}.y_floor", p.y_floor, f"must lie in the tank's height, [{tank.lo[1]}, "
+                      f"{tank.hi[1]})")
 
     def _check_wall_model_seals(self, body: ElasticBody) -> None:
         """The interface's wall + two ghost layers stand 3 l0 deep behind the wetted face.

@@ -3,7 +3,8 @@ import pytest
 
 from mpsfsi import build_scene, simulate
 from mpsfsi.fluid.params import MPSParams
-from mpsfsi.scene import BoxMesh, ElasticBody, Fluid, FluidBlock, Material, Scene, Tank, Wall
+from mpsfsi.scene import (BoxMesh, ElasticBody, Fluid, FluidBlock, FrontProbe, HeightProbe, Material, PressureProbe,
+                          Scene, Tank, Wall)
 
 ALU = dict(rho=2700.0, E=67.5e9, nu=0.34)
 
@@ -92,3 +93,39 @@ def test_fixed_dt_above_the_cfl_limit():
     scene = build_scene("hydrostatic-plate", "coarse", l0=0.04, dt=0.01, t_end=0.02)
     with pytest.raises(ValueError, match=r"scene.dt = 0.01: above the fluid's CFL limit"):
         simulate(scene, progress=False)
+
+
+def two_d_water(walls=()):
+    return Fluid(MPSParams(l0=0.02, dim=2), (FluidBlock((0.0, 0.0), (0.1, 0.1)),), Tank((0.0, 0.0), (0.2, 0.2)),
+                 walls=walls)
+
+
+@pytest.mark.parametrize("probe, match", [
+    (PressureProbe("out", (5.0, 0.1)), r"probe out.point = \(5.0, 0.1\): must lie inside the tank"),
+    (PressureProbe("in_wall", (0.17, 0.05)), r"probe in_wall.point = .*: lies inside fluid.walls\[0\]"),
+    (HeightProbe("gauge", (3.0,)), r"probe gauge.gauge = \(3.0,\): must lie across the tank"),
+    (HeightProbe("gauge", (0.1, 0.1)), r"probe gauge.gauge = .*: must be 1 finite numbers"),
+    (FrontProbe("front", float("nan")), r"probe front.y_floor = .*: must be 1 finite numbers"),
+    (FrontProbe("front", 5.0), r"probe front.y_floor = 5.0: must lie in the tank's height"),
+])
+def test_fluid_probes_outside_the_water_are_refused(probe, match):
+    """Such probes read NaN or 0 throughout (a pressure outside the tank, a gauge beside it)."""
+    with pytest.raises(ValueError, match=match):
+        Scene(fluid=two_d_water((Wall((0.16, 0.0), (0.18, 0.1)),)), probes=(probe,), dt=1e-3, t_end=0.01)
+
+
+def test_probe_names_are_unique():
+    """Two probes of one name wrote one column: the first probe's samples were lost."""
+    probes = (PressureProbe("a", (0.05, 0.02)), PressureProbe("a", (0.05, 0.05)))
+    with pytest.raises(ValueError, match=r"scene.probes = \['a', 'a'\]: probe names must be unique"):
+        Scene(fluid=two_d_water(), probes=probes, dt=1e-3, t_end=0.01)
+
+
+def test_an_error_before_the_first_sample_keeps_its_message():
+    """A run that fails before its first sample (here in the settling, at Courant number 1 with
+    Eq 4 as printed) raises that error, with an empty partial result (an IndexError hid it)."""
+    scene = build_scene("hydrostatic-tank", "coarse", dim=2, settle=0.5, courant=1.0, dt_max=0.02, gradient="paper",
+                        wall_pressure="ppe", t_end=0.05)
+    with pytest.raises(ValueError, match=r"(Courant number 1|left the domain)") as err:
+        simulate(scene, progress=False)
+    assert len(err.value.partial.t) == 0

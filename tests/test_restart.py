@@ -191,6 +191,25 @@ def test_a_failed_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch)
     assert header == {"k": 2} and np.array_equal(state["u"], np.full(4, 2.0))
 
 
+def test_a_new_run_does_not_delete_an_unfinished_one(tmp_path, monkeypatch):
+    """Re-running into the folder of an interrupted run (the same command without --resume)
+    deleted its checkpoints; it is refused, while a finished run's folder is run again."""
+    scene = _tank()
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        _interrupt_at(m, MPSSolver, 5)
+        with pytest.raises(Interrupted):
+            mpsfsi.simulate(scene, progress=False, out=out)
+    kept = checkpoint.checkpoints(out)
+    with pytest.raises(ValueError, match=r"holds a run that did not finish \(t = .* of t_end = 0.05 s\).* --resume"):
+        mpsfsi.simulate(scene, progress=False, out=out)
+    assert checkpoint.checkpoints(out) == kept
+    with pytest.raises(ValueError, match=r"scene.t_end = 0.002: the run in .* is at t = .* already"):
+        mpsfsi.simulate(dataclasses.replace(scene, t_end=0.002), progress=False, out=out, resume=out)
+    mpsfsi.simulate(scene, progress=False, out=out, resume=out)
+    mpsfsi.simulate(scene, progress=False, out=out)                     # finished: run again from the start
+
+
 def test_resume_of_another_scene_is_refused(tmp_path):
     mpsfsi.simulate(mpsfsi.build_scene("plate-vibration", periods=0.5), progress=False, out=tmp_path)
     with pytest.raises(ValueError, match="written by another scene"):
