@@ -59,14 +59,15 @@ def _output_folder(out: Path) -> Path:
 
 def _resumed_run(args) -> tuple[str, str, dict, Path]:
     """Case, preset, parameters and folder of the run ``--resume`` names."""
-    from mpsfsi.io.checkpoint import latest_checkpoint, read_header
+    from mpsfsi.io.checkpoint import read_newest
 
     folder = Path(args.resume)
-    latest = latest_checkpoint(folder) if folder.is_dir() else None
-    if latest is None:
+    newest = read_newest(folder, state=False) if folder.is_dir() else None
+    if newest is None:
         raise ValueError(f"--resume {str(folder)!r}: no checkpoint (checkpoint_*.pkl) in that folder; "
                          "nothing to resume")
-    meta = read_header(latest)["meta"] or {}
+    latest, header, _ = newest
+    meta = header["meta"] or {}
     if "case" not in meta:
         raise ValueError(f"--resume {str(folder)!r}: {latest.name} was not written by 'mpsfsi run' "
                          "(no case in it); resume it with mpsfsi.simulate(scene, resume=...)")
@@ -104,7 +105,7 @@ def cmd_run(args) -> int:
     from mpsfsi.io.summary import write_probes, write_summary
     from mpsfsi.runner import simulate
 
-    if args.checkpoint_every < 0:
+    if not args.checkpoint_every >= 0:                  # NaN too
         raise ValueError(f"--checkpoint-every {args.checkpoint_every:g}: must be >= 0 seconds (0: only at the end)")
     if args.resume:
         name, preset, params, out = _resumed_run(args)
@@ -204,7 +205,8 @@ def cmd_study(args) -> int:
         raise ValueError(f"--reference {args.reference}: name the metric it refers to with --metric")
     out = Path(args.out) if args.out else Path("runs") / f"study-{args.case}-{preset}"
     rows = run_study(args.case, varies, preset, fixed, workers=args.workers, scheduler=args.scheduler)
-    metric = args.metric or next(k for k in rows[0] if k.endswith("_rel_error") and rows[0][k] is not None)[:-10]
+    ran = next((r for r in rows if r.get("status") == "ok"), {})
+    metric = args.metric or next((k[:-10] for k in ran if k.endswith("_rel_error") and ran[k] is not None), None)
     resolution = args.resolution or (next(iter(varies)) if len(varies) == 1 else None)
     info = write_study(rows, out, metric, resolution, reference, varied=list(varies))
     print(f"{len(rows)} runs -> {out}/study.csv; Pareto-optimal: {info['pareto']}")

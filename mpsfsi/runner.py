@@ -523,17 +523,18 @@ class _Run:
 
     def load(self, resume: str | Path) -> None:
         """Read the checkpoint ``resume`` (a file, or a folder's latest) for :meth:`begin`."""
-        from mpsfsi.io.checkpoint import latest_checkpoint, read_checkpoint
+        from mpsfsi.io.checkpoint import read_checkpoint, read_newest
 
         path = Path(resume)
         if path.is_dir():
-            found = latest_checkpoint(path)
-            if found is None:
+            newest = read_newest(path)
+            if newest is None:
                 raise ValueError(f"resume = {str(path)!r}: the folder has no checkpoint (checkpoint_*.pkl)")
-            path = found
-        elif not path.is_file():
+            path, header, self._saved = newest
+        elif path.is_file():
+            header, self._saved = read_checkpoint(path)
+        else:
             raise ValueError(f"resume = {str(path)!r}: no such checkpoint")
-        header, self._saved = read_checkpoint(path)
         mine = {"loop": self.loop, "sizes": self.model.sizes, "dt": self.model.scene.dt}
         theirs = {k: header[k] for k in mine}
         if theirs != mine:

@@ -331,13 +331,17 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
     Raises
     ------
     ValueError
-        For a ``reference`` that gives a non-finite or zero value.
+        For a ``metric`` that no run reports (None included) or a ``reference`` that gives
+        a non-finite or zero value; ``study.csv`` is written first.
     """
     import csv
+    import difflib
     import json
     from pathlib import Path
 
     import matplotlib
+
+    from mpsfsi.io.summary import json_ready
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -353,6 +357,14 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
             w.writeheader()
             w.writerows(rows)
 
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    if metric not in columns:
+        write_csv(rows)
+        reported = [k[:-len("_rel_error")] for k in columns if k.endswith("_rel_error")]
+        near = difflib.get_close_matches(str(metric), reported, n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ValueError(f"metric = {metric!r}: no run reports it{hint}; they report {', '.join(reported) or 'none'} "
+                         f"(the runs are in {out / 'study.csv'})")
     if reference is not None:
         ref = float(rows[-1].get(metric, np.nan) if reference == "finest" else reference)
         if not (np.isfinite(ref) and ref != 0):
@@ -397,6 +409,5 @@ def write_study(rows: list[dict], out, metric: str, resolution: str | None = Non
         fig.savefig(out / "convergence.png", dpi=120)
         plt.close(fig)
     summary = {"metric": metric, "error": err_key, "varied": list(varied), "resolution": resolution, **info}
-    (out / "study.json").write_text(json.dumps({k: {str(a): b for a, b in v.items()} if isinstance(v, dict) else v
-                                                for k, v in summary.items()}, indent=1) + "\n")
+    (out / "study.json").write_text(json.dumps(json_ready(summary), indent=1, allow_nan=False) + "\n")
     return info

@@ -174,6 +174,22 @@ def test_periodic_checkpoints_keep_the_last_two(tmp_path):
     assert checkpoint.read_header(found[-1])["position"] == 20
 
 
+def test_a_damaged_newest_checkpoint_resumes_from_the_one_before(tmp_path):
+    """A truncated newest checkpoint (a full disk, a copy cut short) gave a raw UnpicklingError;
+    the resume warns and takes the one before, and ends as the run did."""
+    scene = mpsfsi.build_scene("plate-vibration", periods=0.5)
+    full = mpsfsi.simulate(scene, progress=False, out=tmp_path, checkpoint_every=0.0)
+    older, newest = checkpoint.checkpoints(tmp_path)
+    newest.write_bytes(newest.read_bytes()[:100])
+    with pytest.warns(UserWarning, match=f"{newest.name} cannot be read .*taking {older.name}"):
+        again = mpsfsi.simulate(scene, progress=False, out=tmp_path, resume=tmp_path)
+    _assert_same_series(full, again)
+    for path in checkpoint.checkpoints(tmp_path):
+        path.write_bytes(b"")
+    with pytest.raises(ValueError, match="no checkpoint there can be read"), pytest.warns(UserWarning):
+        mpsfsi.simulate(scene, progress=False, out=tmp_path, resume=tmp_path)
+
+
 def test_a_failed_checkpoint_write_keeps_the_previous_one(tmp_path, monkeypatch):
     for k in range(3):
         checkpoint.write_checkpoint(tmp_path, {"k": k}, {"u": np.full(4, float(k))})

@@ -1,5 +1,7 @@
 """Parameter studies: ladders, observed order, Richardson, Pareto front, parallel runs."""
 import csv
+import json
+import math
 
 import numpy as np
 import pytest
@@ -96,3 +98,25 @@ def test_a_failed_run_is_a_row_not_a_lost_study(tmp_path):
     assert info["fastest_within"] == {0.01: 2, 0.05: 0, 0.10: 0}
     table = list(csv.DictReader((tmp_path / "study.csv").open()))
     assert table[1]["status"].startswith("failed") and table[1]["f"] == ""
+
+
+def test_study_json_is_strict_json_when_the_order_is_undefined(tmp_path):
+    """A ladder whose metric is not monotone has no observed order (NaN): study.json writes
+    null, as JSON has no NaN (json.loads accepts NaN, strict parsers do not)."""
+    rows = [{"h": h, "f": f, "wall_time": 1 / h} for h, f in ((0.4, 1.0), (0.2, 3.0), (0.1, 2.0))]
+    info = write_study(rows, tmp_path, "f", resolution="h", reference=2.0)
+    assert math.isnan(info["order"])
+    text = (tmp_path / "study.json").read_text()
+    study = json.loads(text, parse_constant=lambda name: pytest.fail(f"study.json holds {name}"))
+    assert study["order"] is None and study["extrapolated"] is None
+
+
+def test_a_metric_no_run_reports_is_named_with_the_ones_they_do(tmp_path):
+    """A misspelled --metric ran every point and printed an empty front; the table is kept."""
+    rows = [{"h": h, "status": "ok", "front_x": 1.0 + h, "front_x_rel_error": h, "wall_time": 1 / h} for h in (0.2, 0.1)]
+    with pytest.raises(ValueError, match=r"metric = 'front_x_finl': no run reports it \(did you mean 'front_x'\?\); "
+                                         r"they report front_x .*study.csv"):
+        write_study(rows, tmp_path, "front_x_finl")
+    assert len(list(csv.DictReader((tmp_path / "study.csv").open()))) == 2
+    with pytest.raises(ValueError, match="metric = None: no run reports it"):
+        write_study(rows, tmp_path, None)

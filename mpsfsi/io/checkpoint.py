@@ -165,6 +165,41 @@ def read_checkpoint(path: str | Path) -> tuple[dict, dict]:
         return pickle.load(fh), pickle.load(fh)
 
 
+def read_newest(folder: str | Path, state: bool = True) -> tuple[Path, dict, dict | None] | None:
+    """The newest checkpoint of ``folder`` that can be read, with a warning for each newer
+    one that cannot (truncated by a full disk or a crash outside :func:`write_checkpoint`).
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder of the run.
+    state : bool
+        Read the state too (else the header alone).
+
+    Returns
+    -------
+    (path, header, state) or None
+        State None when not read; None when the folder has no checkpoint.
+
+    Raises
+    ------
+    ValueError
+        When none of its checkpoints can be read.
+    """
+    import warnings
+
+    found = checkpoints(folder)[::-1]
+    for k, path in enumerate(found):
+        try:
+            header, saved = read_checkpoint(path) if state else (read_header(path), None)
+            return path, header, saved
+        except (pickle.UnpicklingError, EOFError, OSError) as err:
+            if k == len(found) - 1:
+                raise ValueError(f"{str(folder)!r}: no checkpoint there can be read ({path.name}: {err})") from err
+            warnings.warn(f"{path.name} cannot be read ({err}); taking {found[k + 1].name}", stacklevel=2)
+    return None
+
+
 # --- state of the sub-models ---------------------------------------------------
 
 _STRUCTURE_FIELDS = ("u", "v", "a", "time", "n_steps", "work", "dissipated", "_f_prev", "iterations", "_jacobian_at")

@@ -29,11 +29,24 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def _plain(x):
+def json_ready(x):
+    """``x`` in strict JSON's types.
+
+    Parameters
+    ----------
+    x : dict, list, tuple, NumPy scalar, float or other JSON value
+        Nested data (dict keys become strings).
+
+    Returns
+    -------
+    object
+        The same data with NumPy scalars as Python numbers and NaN and infinities as
+        None (null), which ``json.dumps`` would write as NaN, not JSON.
+    """
     if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
+        return {str(k): json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
+        return [json_ready(v) for v in x]
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, float) and not np.isfinite(x):
@@ -75,7 +88,7 @@ def write_summary(out: Path, case: str, preset: str, params: dict, result, metri
         "metrics": {k: m.as_dict() for k, m in metrics.items()},
     }
     path = Path(out) / "summary.json"
-    path.write_text(json.dumps(_plain(data), indent=2) + "\n")
+    path.write_text(json.dumps(json_ready(data), indent=2, allow_nan=False) + "\n")
     return path
 
 
