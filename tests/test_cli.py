@@ -41,6 +41,7 @@ def test_run_writes_summary_and_probes(tmp_path):
     (["run", "plate-static", "--set", "E=-1"], "material.E = -1.0"),
     (["run", "plate-static", "--set", "element=Hex27"], "element = 'Hex27'"),
     (["run", "dambreak", "--set", "l0=0"], "l0 = 0.0: must be a number > 0"),
+    (["run", "plate-static", "--checkpoint-every", "nan"], "--checkpoint-every nan: must be >= 0 seconds"),
     (["run", "hydrostatic-tank", "--set", "l0=0"], "l0 = 0.0: must be a number > 0"),
     (["study", "plate-static", "--vary", "grid=0.2", "--reference", "finest"], "name the metric"),
     (["study", "plate-static", "--vary", "grid=0.2", "--reference", "best", "--metric", "center_deflection"],
