@@ -502,6 +502,7 @@ class _Run:
         t = m.fluid.time if m.fluid is not None else next(iter(m.structures.values())).time
         return {"format": 1, "meta": self.meta, "loop": self.loop, "sizes": self.model.sizes,
                 "dt": self.model.scene.dt, "position": self.position, "time": t, "t_end": self.model.scene.t_end,
+                "probes": [p.name for p in self.model.scene.probes], "gravity": list(self.model.scene.gravity),
                 "wall_time": self.wall_before + time.perf_counter() - self.t0, "versions": versions()}
 
     def checkpoint(self) -> Path | None:
@@ -535,8 +536,10 @@ class _Run:
             header, self._saved = read_checkpoint(path)
         else:
             raise ValueError(f"resume = {str(path)!r}: no such checkpoint")
-        mine = {"loop": self.loop, "sizes": self.model.sizes, "dt": self.model.scene.dt}
-        theirs = {k: header[k] for k in mine}
+        scene = self.model.scene
+        mine = {"loop": self.loop, "sizes": self.model.sizes, "dt": scene.dt,
+                "probes": [p.name for p in scene.probes], "gravity": list(scene.gravity)}
+        theirs = {k: header.get(k, mine[k]) for k in mine}      # (probes, gravity: not in older checkpoints)
         if theirs != mine:
             raise ValueError(f"resume = {str(path)!r}: written by another scene ({theirs}, this one: {mine})")
         if header["time"] > self.model.scene.t_end * (1 + 1e-9):

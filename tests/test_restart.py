@@ -227,10 +227,15 @@ def test_a_new_run_does_not_delete_an_unfinished_one(tmp_path, monkeypatch):
 
 
 def test_resume_of_another_scene_is_refused(tmp_path):
-    mpsfsi.simulate(mpsfsi.build_scene("plate-vibration", periods=0.5), progress=False, out=tmp_path)
+    scene = mpsfsi.build_scene("plate-vibration", periods=0.5)
+    mpsfsi.simulate(scene, progress=False, out=tmp_path)
     with pytest.raises(ValueError, match="written by another scene"):
         mpsfsi.simulate(mpsfsi.build_scene("plate-vibration", periods=0.5, grid=0.08), progress=False,
                         out=tmp_path, resume=tmp_path)
+    # probes or gravity edited in between: a column missing, or NaN for the samples before (silent before)
+    for edited in (dataclasses.replace(scene, probes=()), dataclasses.replace(scene, gravity=(0.0, -9.81, 0.0))):
+        with pytest.raises(ValueError, match="written by another scene"):
+            mpsfsi.simulate(edited, progress=False, out=tmp_path, resume=tmp_path)
 
 
 def test_cli_interrupt_then_resume_writes_the_uninterrupted_probes(tmp_path, monkeypatch, capsys):
