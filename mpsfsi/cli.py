@@ -123,7 +123,10 @@ def cmd_run(args) -> int:
         result = simulate(scene, progress=not args.no_progress, out=out,
                           checkpoint_every=args.checkpoint_every or None, resume=out if args.resume else None,
                           meta={"case": name, "preset": preset, "params": params})
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
+        partial = getattr(stop, "partial", None)
+        if partial is not None and len(partial.t):
+            write_probes(out, partial)              # the samples so far, as a failed run leaves them
         return _interrupted(out)
     except (DivergenceError, ValueError) as err:
         partial = getattr(err, "partial", None)

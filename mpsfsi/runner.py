@@ -276,12 +276,18 @@ class Interrupted(KeyboardInterrupt):
         The checkpoint to resume from (``simulate(..., resume=checkpoint)``).
     time : float, s
         The physical time the run reached.
+
+    Attributes
+    ----------
+    partial : Result
+        The samples recorded up to the interrupt.
     """
 
     def __init__(self, checkpoint: Path, time: float):
         super().__init__(f"interrupted at t = {time:.6g} s; state saved in {checkpoint}")
         self.checkpoint = checkpoint
         self.time = time
+        self.partial = None         # the Result of the samples so far, set by simulate
 
 
 def _blas_threads(model: Model):
@@ -370,8 +376,8 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
                 if resume is None:
                     _settle(model, progress)
                 steps = loop(run, progress)
-        except (DivergenceError, ValueError) as err:
-            # the samples recorded before the failure, for the caller to keep
+        except (DivergenceError, ValueError, Interrupted) as err:
+            # the samples recorded before the failure or the interrupt, for the caller to keep
             err.partial = _result(scene, model, rec, run.wall_before + time.perf_counter() - t0, run.position)
             raise
         run.checkpoint()

@@ -247,6 +247,9 @@ def test_cli_interrupt_then_resume_writes_the_uninterrupted_probes(tmp_path, mon
         assert main([*argv, "--out", str(part)]) == 130
     assert f"mpsfsi run --resume {part}" in capsys.readouterr().err
     assert not (part / "summary.json").exists()
+    # the samples up to the interrupt are in probes.csv already, the first rows of the full run's
+    so_far, full_rows = ((d / "probes.csv").read_text().splitlines() for d in (part, tmp_path / "full"))
+    assert 1 < len(so_far) < len(full_rows) and so_far == full_rows[:len(so_far)]
     assert main(["run", "--resume", str(part), "--no-progress"]) == 0
     assert (part / "probes.csv").read_text() == (tmp_path / "full" / "probes.csv").read_text()
     assert mpsfsi.load(part).summary["parameters"]["periods"] == 2.0
