@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpsfsi.case import run_case
+from mpsfsi.case import load_case, resolve_params, run_case
 
 
 def observed_order(h, f) -> float:
@@ -158,6 +158,30 @@ def _init_worker(threads: int) -> None:
     os.environ["NUMBA_NUM_THREADS"] = str(threads)  # before Numba is imported in this process
 
 
+_WARMED: set = set()
+"""The cases that :func:`_warm_up` ran in this process."""
+
+
+def _warm_up(case: str, preset: str | None, overrides: dict) -> None:
+    """Run ``case`` at this point for three of its steps, untimed, once per process.
+
+    The first run in a process loads (or compiles) the Numba kernels, about a second on
+    the 2-core machine: without this, the first point of a study looked slower than the
+    same point run later (the 2D dam break at L/10 over 0.05 s: 1.02 s first, 0.08 s after
+    another run), and the ranking of time against error was wrong. A point whose
+    parameters fail is left to its own run to report."""
+    if case in _WARMED:
+        return
+    _WARMED.add(case)
+    module = load_case(case)
+    try:
+        _, params = resolve_params(module.PRESETS, preset, overrides)
+        if "t_end" in params:
+            run_case(case, preset, {**overrides, "t_end": 3 * module.scene(params).dt}, progress=False)
+    except (RuntimeError, ValueError):
+        pass
+
+
 def run_one(case: str, preset: str | None, overrides: dict) -> dict:
     """Run one study point; returns its row: parameters, wall time, peak memory, sizes, metrics.
 
@@ -181,6 +205,7 @@ def run_one(case: str, preset: str | None, overrides: dict) -> dict:
     import resource
     import time
 
+    _warm_up(case, preset, overrides)
     start = time.perf_counter()
     try:
         _, params, result, metrics = run_case(case, preset, overrides, progress=False)

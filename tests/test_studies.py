@@ -120,3 +120,22 @@ def test_a_metric_no_run_reports_is_named_with_the_ones_they_do(tmp_path):
     assert len(list(csv.DictReader((tmp_path / "study.csv").open()))) == 2
     with pytest.raises(ValueError, match="metric = None: no run reports it"):
         write_study(rows, tmp_path, None)
+
+
+def test_the_first_point_of_a_case_runs_after_an_untimed_warm_up(monkeypatch):
+    """The first run in a process loads the Numba kernels (about a second); a study point is
+    timed after three untimed steps of it, once per case and process."""
+    import mpsfsi.studies as studies
+
+    calls = []
+    real = studies.run_case
+
+    def recording(case, preset, overrides, progress=True):
+        calls.append(dict(overrides))
+        return real(case, preset, overrides, progress=progress)
+
+    monkeypatch.setattr(studies, "run_case", recording)
+    monkeypatch.setattr(studies, "_WARMED", set())
+    for l0 in (0.0146, 0.0146):
+        assert run_one("dambreak", "coarse", {"l0": l0, "t_end": 0.01})["status"] == "ok"
+    assert calls == [{"l0": 0.0146, "t_end": 0.003}, {"l0": 0.0146, "t_end": 0.01}, {"l0": 0.0146, "t_end": 0.01}]
