@@ -494,13 +494,14 @@ class MPSSolver:
             if dt == math.inf:
                 _fail("dt", dt, "the fluid sets no limit on its step (at rest, without gravity or viscosity): "
                       "pass dt or set params.dt_max")
-        if not (isinstance(dt, numbers.Real) and 0 < dt < math.inf):
+        elif not (isinstance(dt, numbers.Real) and 0 < dt < math.inf):
             _fail("dt", dt, "must be a finite number > 0 (s)")
-        speed = self._cfl_speed()
-        if dt * speed > P.l0:
-            _fail("dt", dt, f"moves the fluid by {dt * speed / P.l0:.3g} l0 in one step ({speed:.3g} m/s, the fastest "
-                  "particle or the free fall over the fluid's height): above Courant number 1 (Eq 20); take "
-                  f"dt <= {P.courant * P.l0 / speed:.3g} s (params.courant = {P.courant})")
+        else:                                       # a given dt (stable_dt's is within Courant number 1)
+            speed = self._cfl_speed()
+            if dt * speed > P.l0:
+                _fail("dt", dt, f"moves the fluid by {dt * speed / P.l0:.3g} l0 in one step ({speed:.3g} m/s, the "
+                      "fastest particle or the free fall over the fluid's height): above Courant number 1 (Eq 20); "
+                      f"take dt <= {P.courant * P.l0 / speed:.3g} s (params.courant = {P.courant})")
         if guess is not None:
             guess = np.asarray(guess, dtype=np.float64)
             if guess.shape != self._p.shape:
