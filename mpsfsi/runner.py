@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 import signal
 import sys
 import threading
@@ -343,8 +344,9 @@ def simulate(scene: Scene, progress: bool = True, out: str | Path | None = None,
     DivergenceError
         When a solve fails or a field becomes non-finite (the message names the step).
     ValueError
-        When the fluid's CFL limit is below a coupled scene's fixed time step, or
-        ``resume`` has no checkpoint or one of another scene. Either error raised by
+        When the fluid's CFL limit is below a coupled scene's fixed time step,
+        ``resume`` has no checkpoint or one of another scene (or one past ``t_end``), or,
+        without ``resume``, ``out`` holds the checkpoint of a run that has not finished. Either error raised by
         the time loop carries the samples recorded before it as ``err.partial``, a
         :class:`Result`.
     Interrupted
@@ -396,7 +398,7 @@ def _check_no_unfinished_run(out: Path) -> None:
     try:
         header = read_header(latest)
         at, end = header["time"], header.get("t_end", math.inf)    # no t_end in older headers: unfinished
-    except Exception:                                               # a truncated file, another format
+    except (pickle.UnpicklingError, EOFError, OSError, KeyError):   # a truncated file, another format
         at, end = math.nan, math.inf
     if not at >= end * (1 - 1e-9):
         raise ValueError(f"out = {str(out)!r}: {latest.name} holds a run that did not finish (t = {at:.6g} s of "
