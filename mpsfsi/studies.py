@@ -199,7 +199,8 @@ def run_one(case: str, preset: str | None, overrides: dict) -> dict:
     dict
         ``overrides``, ``status`` ('ok', or 'failed: ' and the error of a run that
         diverged, whose other entries are then only ``wall_time``), ``wall_time`` (s),
-        ``peak_memory_mb`` (MB), ``size_*`` (the model sizes) and, per metric, its
+        ``peak_memory_mb`` (MB: the process's peak resident memory so far, so in a serial
+        study at least that of the largest run before), ``size_*`` (the model sizes) and, per metric, its
         value and ``NAME_rel_error``.
     """
     import resource
